@@ -21,3 +21,11 @@ __all__ = [
     "PriorError",
     "ValidationError",
 ]
+
+from . import frames  # noqa: E402
+from .event import Event, Station  # noqa: E402
+from .frames import Conventions  # noqa: E402
+from .io import read_event, write_event, write_gfe  # noqa: E402
+
+__all__ += ["Conventions", "Event", "Station", "frames", "read_event", "write_event",
+            "write_gfe"]
