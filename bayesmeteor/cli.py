@@ -17,7 +17,10 @@ def _read(paths, args):
     from .frames import Conventions
     from .io import read_event
 
+    from .examples import example_path
+
     conv = Conventions(aberration=not args.no_aberration, refracted=args.refracted)
+    paths = [example_path(p) if str(p).startswith("example:") else p for p in paths]
     src = paths[0] if len(paths) == 1 else paths
     return read_event(src, directions=args.directions, conventions=conv)
 
@@ -56,7 +59,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="bayesmeteor",
         description="Bayesian meteor trajectory estimation. EVENT is a GFE ECSV file, several "
-                    "of them, a folder of them, or an event JSON file.")
+                    "of them, a folder of them, an event JSON file, or a bundled example "
+                    "(example:winchcombe).")
     parser.add_argument("--version", action="version", version=f"bayesmeteor {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     sub.required = True
@@ -83,9 +87,13 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv=None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    def show(message, category, filename, lineno, file=None, line=None):
+        print(f"bayesmeteor: warning: {message}", file=sys.stderr)
+
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("default")
+            warnings.showwarning = show
             return args.func(args)
     except BayesMeteorError as exc:
         print(f"bayesmeteor: error: {exc}", file=sys.stderr)

@@ -45,8 +45,8 @@ def _as_array(name, value, where, n=None) -> np.ndarray | None:
         raise ValidationError(f"{where}: field {name!r} has {arr.size} values but 't_s' has {n}")
     bad = np.flatnonzero(~np.isfinite(arr))
     if bad.size:
-        raise ValidationError(f"{where}: field {name!r} has a non-finite value {arr[bad[0]]!r} "
-                              f"at index {bad[0]}")
+        raise ValidationError(f"{where}: field {name!r} has a non-finite value "
+                              f"{float(arr[bad[0]])!r} at index {bad[0]}")
     arr.setflags(write=False)
     return arr
 
@@ -150,7 +150,7 @@ class Station:
         if np.any(steps <= 0):
             k = int(np.flatnonzero(steps <= 0)[0]) + 1
             raise ValidationError(f"{where}: field 't_s' is not strictly increasing at index {k} "
-                                  f"(t = {t[k]!r} s after {t[k - 1]!r} s)")
+                                  f"(t = {float(t[k])!r} s after {float(t[k - 1])!r} s)")
         put(self, "t_s", t)
         for name in ("ra_deg", "dec_deg", "az_deg", "alt_deg", "sigma_deg", "mag"):
             put(self, name, _as_array(name, getattr(self, name), where, n))
@@ -167,8 +167,8 @@ class Station:
             arr = getattr(self, name)
             if arr is not None and np.any(np.abs(arr) > 90.0):
                 k = int(np.flatnonzero(np.abs(arr) > 90.0)[0])
-                raise ValidationError(f"{where}: field {name!r} = {arr[k]!r} at index {k} is "
-                                      "outside [-90, 90]")
+                raise ValidationError(f"{where}: field {name!r} = {float(arr[k])!r} at index "
+                                      f"{k} is outside [-90, 90]")
         mode = self.directions or ("radec" if have_radec else "azalt")
         if mode not in ("radec", "azalt"):
             raise ValidationError(f"{where}: field 'directions' = {mode!r} must be 'radec' or "
@@ -179,8 +179,8 @@ class Station:
         put(self, "directions", mode)
         if self.sigma_deg is not None and np.any(self.sigma_deg <= 0):
             k = int(np.flatnonzero(self.sigma_deg <= 0)[0])
-            raise ValidationError(f"{where}: field 'sigma_deg' = {self.sigma_deg[k]!r} at index "
-                                  f"{k} must be > 0")
+            raise ValidationError(f"{where}: field 'sigma_deg' = {float(self.sigma_deg[k])!r} "
+                                  f"at index {k} must be > 0")
         for name in ("sigma_arcsec", "fps"):
             x = _as_scalar(name, getattr(self, name), where, optional=True)
             if x is not None and x <= 0:

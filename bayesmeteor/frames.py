@@ -52,9 +52,9 @@ from __future__ import annotations
 import contextlib
 from dataclasses import dataclass
 
+import astropy.units as u
 import erfa
 import numpy as np
-import astropy.units as u
 from astropy.time import Time
 from astropy.utils import iers
 
