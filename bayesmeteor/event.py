@@ -323,9 +323,19 @@ class Event:
         """Earth orientation at the reference instant."""
         return frames.EarthOrientation.at(self.reference_utc)
 
-    def geometry(self, station: int | str) -> StationGeometry:
-        """Derived frame quantities for a station (computed once, cached)."""
+    def geometry(self, station: int | str, time_offset_s: float = 0.0) -> StationGeometry:
+        """Derived frame quantities for a station, with its clock corrected by
+        ``time_offset_s`` (added to its times; the zero-offset geometry is cached).
+
+        A clock correction moves the station along its path through the GCRS. Directions given as
+        azimuth/altitude are tied to the Earth, so their lines of sight rotate with the
+        corrected time too; RA/Dec are tied to the stars and do not (only the tiny diurnal
+        aberration changes).
+        """
         j = self.index(station)
+        if time_offset_s:
+            return _derive_geometry(self.stations[j], self.earth, self.conventions,
+                                    float(time_offset_s))
         cache = self.__dict__.setdefault("_geometry", {})
         if j not in cache:
             cache[j] = _derive_geometry(self.stations[j], self.earth, self.conventions)
@@ -376,8 +386,8 @@ class Event:
 
 
 def _derive_geometry(st: Station, eo: frames.EarthOrientation,
-                     conv: frames.Conventions) -> StationGeometry:
-    t = st.t_s
+                     conv: frames.Conventions, time_offset_s: float = 0.0) -> StationGeometry:
+    t = st.t_s + time_offset_s
     basis = frames.enu_basis(st.lat_deg, st.lon_deg)          # rows E, N, U in ITRS
     pos, vel = eo.site_state(st.itrs_m, t)
     if st.directions == "azalt":
