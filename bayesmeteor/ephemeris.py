@@ -22,6 +22,7 @@ from the Earth-Moon barycentre (3 -> 399).
 
 from __future__ import annotations
 
+import atexit
 import functools
 import importlib.resources
 from pathlib import Path
@@ -35,14 +36,14 @@ from .errors import BayesMeteorError
 
 __all__ = [
     "EphemerisError",
-    "default_kernel_path",
-    "open_kernel",
-    "tdb_julian_date",
     "barycentric_posvel",
+    "default_kernel_path",
     "earth_barycentric_posvel",
-    "sun_barycentric_posvel",
     "earth_heliocentric_posvel",
     "earth_heliocentric_posvel_jd",
+    "open_kernel",
+    "sun_barycentric_posvel",
+    "tdb_julian_date",
 ]
 
 _KM = 1000.0
@@ -77,7 +78,9 @@ def default_kernel_path() -> Path:
 
 @functools.lru_cache(maxsize=8)
 def _open_cached(resolved: str) -> SPK:
-    return SPK.open(resolved)
+    kernel = SPK.open(resolved)
+    atexit.register(kernel.close)  # the kernel is memory-mapped for the process lifetime
+    return kernel
 
 
 def open_kernel(path: str | Path | None = None) -> SPK:
