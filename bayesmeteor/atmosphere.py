@@ -218,7 +218,9 @@ class AtmosphereTable:
                 f"got {h.size} heights and {rho.size} densities"
             )
         if not np.all(np.isfinite(h)) or np.any(np.diff(h) <= 0):
-            raise ValidationError("atmosphere profile heights must be finite and strictly increasing")
+            raise ValidationError(
+                "atmosphere profile heights must be finite and strictly increasing"
+            )
         bad = ~(np.isfinite(rho) & (rho > 0))
         if np.any(bad):
             i = int(np.argmax(bad))

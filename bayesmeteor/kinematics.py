@@ -2,20 +2,20 @@
 
 All quantities are SI: time ``t`` in s, length ``L`` in m, speed ``v`` in m/s; the unit of each
 deceleration parameter is given per model below. ``t`` is model time relative to the reference
-point (the state vector), so the meteor position is ``X(t) = P0 - R_hat * L(t)`` (plus gravity drop),
-with ``R_hat`` the unit vector towards the radiant.
+point (the state vector), so the meteor position is ``X(t) = P0 - R_hat * L(t)`` (plus gravity
+drop), with ``R_hat`` the unit vector towards the radiant.
 
 Models (Gural 2012 numbering where it exists; ``tau_p = max(0, t - t0)``):
 
-============  ========================  ===========================================  =================
-name          parameters (units)        L(t)                                         v(t)
-============  ========================  ===========================================  =================
-constant      v [m/s]                   v t                                          v
-linear        v, a1 [m/s^2], t0 [s]     v t - a1 tau_p^2 / 2                         v - a1 tau_p
-quadratic     v, a1, a2 [m/s^3], t0     linear + a2 tau_p^3 / 3                      linear + a2 tau_p^2
-exp           v, a1 [m], a2 [1/s]       v t - a1 (exp(a2 t) - 1)                     v - a1 a2 exp(a2 t)
-exp_gural     v, a1 [m], a2 [1/s]       v t - a1 exp(a2 t)                           v - a1 a2 exp(a2 t)
-============  ========================  ===========================================  =================
+==========  ======================  ==========================  ======================
+name        parameters (units)      L(t)                        v(t)
+==========  ======================  ==========================  ======================
+constant    v [m/s]                 v t                         v
+linear      v, a1 [m/s^2], t0 [s]   v t - a1 tau_p^2 / 2        v - a1 tau_p
+quadratic   v, a1, a2 [m/s^3], t0   linear + a2 tau_p^3 / 3     linear + a2 tau_p^2
+exp         v, a1 [m], a2 [1/s]     v t - a1 (exp(a2 t) - 1)    v - a1 a2 exp(a2 t)
+exp_gural   v, a1 [m], a2 [1/s]     v t - a1 exp(a2 t)          v - a1 a2 exp(a2 t)
+==========  ======================  ==========================  ======================
 
 Jacchia/Whipple exponential: Gural's MPF code and WMPL's simulator (``JacchiaVelocity``) use
 ``exp_gural``, whose L(0) = -a1: the meteor at t = 0 is *not* at the reference point, which shifts

@@ -1,0 +1,1 @@
+"""Meteor simulation: single-body ablation model (:mod:`bayesmeteor.simulate.ablation`)."""
