@@ -1,0 +1,225 @@
+"""Lines of sight (Borovička 1990, as modified in WMPL): the line that minimises the angular
+misfit of every measured line of sight.
+
+Parametrisation (differs from WMPL, which varies the 6 components of ``P0`` and ``R`` with
+Nelder-Mead, two of them gauge freedoms): 4 parameters ``p = (alpha, beta, x, y)`` around a
+seed line ``(A, R0)``: direction ``R = norm(R0 + alpha a + beta b)`` (gnomonic angles, rad) and
+the line's intersection with the plane through the anchor ``A`` perpendicular to ``R0`` at
+``A + x a + y b`` (m), with ``(a, b)`` an orthonormal basis perpendicular to ``R0``. Every line
+within 90 deg of the seed has exactly one parameter vector. The anchor is the seed line's point
+nearest the centre of the observations, and the fit is repeated once from its own solution so
+that the reported covariance is that of small angles about the fitted direction.
+
+Objective: the weighted sum of squared angular residuals (two signed components per ray,
+:func:`bayesmeteor.kernels.line_residuals`, including the gravity drop when on), minimised by
+Levenberg-Marquardt (``scipy.optimize.least_squares``, MINPACK) with a central-difference
+Jacobian of the numba residual kernel. ``loss="l1"`` gives WMPL's objective, the weighted sum of
+(unsquared) angles, smoothed as ``sum W_k f^2 rho(gamma_k^2 / f^2)`` with the soft-L1
+``rho(z) = 2 (sqrt(1 + z) - 1)`` and a small ``f`` (default 1 arcsec), minimised by iteratively
+reweighted least squares on both components of each ray, so the loss is rotation invariant.
+
+Weights: per point ``1/sigma`` (relative, from ``Station.sigma_deg`` or ``sigma_arcsec`` when all
+stations give one), times ``sin q_j`` for ``station_weights="incidence"`` (WMPL's ``sin^2 q_j``
+weight on the squared angles, used by WMPL with more than two stations; ``q_j`` is the angle
+between the radiant and the station's mean line of sight). Off by default: the angular
+residuals are already the measurement errors, so a least-squares fit needs no geometric weight.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.optimize import least_squares
+
+from .. import kernels
+from ..errors import ValidationError
+from .rays import OFF, Gravity, Line, Rays, project
+
+__all__ = ["LineFit", "fit_line", "ray_weights", "perpendicular_basis"]
+
+_STEPS = np.array([1e-8, 1e-8, 1e-3, 1e-3])   # FD steps: rad, rad, m, m
+_ARCSEC = np.pi / 180.0 / 3600.0
+
+
+@dataclass(frozen=True, eq=False)
+class LineFit:
+    """Result of :func:`fit_line`.
+
+    Attributes
+    ----------
+    line : Line
+        Fitted line (point: the anchor-plane intersection, near the observations' centre).
+    cost : float
+        Final objective, 1/2 sum of squared weighted residuals (rad^2; for ``loss="l1"`` the
+        last reweighted one).
+    rms_arcsec : float
+        RMS angular residual of the used points (unweighted, arcsec).
+    nfev : int
+        Residual evaluations (all passes; the Jacobian's are not counted).
+    success : bool
+    message : str
+    covariance : ndarray (4, 4)
+        Covariance of ``(alpha, beta, x, y)`` about the solution (rad, m), scaled by the
+        residual variance (an a-posteriori estimate).
+    basis : ndarray (2, 3)
+        The perpendicular unit vectors ``a, b`` of ``alpha, beta`` (GCRS).
+    radiant_covariance : ndarray (3, 3)
+        Covariance of the radiant unit vector (rad^2, GCRS).
+    iterations : int
+        Reweighting iterations (1 for ``loss="l2"``).
+    """
+
+    line: Line
+    cost: float
+    rms_arcsec: float
+    nfev: int
+    success: bool
+    message: str
+    covariance: np.ndarray
+    basis: np.ndarray
+    radiant_covariance: np.ndarray
+    iterations: int
+
+
+def perpendicular_basis(r: np.ndarray) -> np.ndarray:
+    """Two orthonormal vectors (2, 3) perpendicular to unit ``r`` (regular everywhere)."""
+    e1, e2 = kernels.tangent_basis(np.ascontiguousarray(np.asarray(r, float).reshape(1, 3)))
+    return np.array([e1[0], e2[0]])
+
+
+def ray_weights(rays: Rays, line: Line | None = None, station_weights: str | None = None
+                ) -> np.ndarray:
+    """Relative residual weights (N,) for every row (see the module docstring)."""
+    w = np.ones(rays.t.size)
+    if rays.sigma is not None:
+        w = np.median(rays.sigma[rays.used]) / rays.sigma
+    if station_weights in (None, "none", False):
+        return w
+    if station_weights != "incidence":
+        raise ValidationError(f"option 'station_weights' = {station_weights!r} must be None or "
+                              "'incidence'")
+    live = [j for j, sl in enumerate(rays.slices) if rays.used[sl].any()]
+    if line is None or len(live) <= 2:
+        return w
+    for j in live:
+        sl = rays.slices[j]
+        mean_u = rays.u[sl][rays.used[sl]].mean(axis=0)
+        q = np.arctan2(np.linalg.norm(np.cross(line.radiant, mean_u)),
+                       abs(np.dot(line.radiant, mean_u)))
+        w[sl] *= np.sin(q)
+    return w
+
+
+def fit_line(rays: Rays, seed: Line, gravity: Gravity = OFF, *, loss: str = "l2",
+             weights: np.ndarray | None = None, l1_scale_arcsec: float = 1.0,
+             max_nfev: int = 200, max_irls: int = 60) -> LineFit:
+    """LoS line fit of the used rays, started from ``seed`` (module docstring)."""
+    if loss not in ("l2", "l1"):
+        raise ValidationError(f"option 'loss' = {loss!r} must be 'l2' or 'l1'")
+    idx = np.flatnonzero(rays.used)
+    if idx.size < 4:
+        raise ValidationError(f"only {idx.size} usable points; the line needs at least 4")
+    data = _Data(rays, idx, gravity,
+                 np.ones(idx.size) if weights is None else np.asarray(weights, float)[idx])
+    f_scale = l1_scale_arcsec * _ARCSEC
+    omega = np.ones(idx.size)
+    line, nfev, it, success, message = seed, 0, 0, True, ""
+    for it in range(1, (max_irls if loss == "l1" else 1) + 1):
+        prev = line
+        # Two passes: the second re-anchors at the first solution (covariance about p = 0).
+        for _ in range(2):
+            line, sol = _solve(data, line, np.sqrt(omega), max_nfev)
+            nfev += sol.nfev
+        success, message = bool(sol.success), str(sol.message)
+        if loss == "l2":
+            break
+        gamma = np.hypot(*_raw_residuals(data, line).T)
+        omega = 1.0 / np.sqrt(1.0 + (gamma / f_scale) ** 2)
+        if it > 1 and (np.linalg.norm(line.radiant - prev.radiant) < 1e-11 and
+                       _offset(line, prev) < 1e-5):
+            break
+    J = sol.jac
+    m = J.shape[0]
+    cost = float(sol.cost)
+    s2 = 2.0 * cost / max(m - 4, 1)
+    try:
+        cov = np.linalg.inv(J.T @ J) * s2
+    except np.linalg.LinAlgError:
+        cov = np.full((4, 4), np.nan)
+    basis = sol.basis
+    rcov = basis.T @ cov[:2, :2] @ basis
+    gamma = np.hypot(*_raw_residuals(data, line).T)
+    return LineFit(line=line, cost=cost, rms_arcsec=float(np.sqrt(np.mean(gamma ** 2)) / _ARCSEC),
+                   nfev=nfev, success=success, message=message, covariance=cov, basis=basis,
+                   radiant_covariance=rcov, iterations=it)
+
+
+class _Data:
+    """Contiguous arrays of the used rays, as the kernel wants them."""
+
+    def __init__(self, rays: Rays, idx, gravity: Gravity, w):
+        self.S = np.ascontiguousarray(rays.S[idx])
+        self.u = np.ascontiguousarray(rays.u[idx])
+        self.e1 = np.ascontiguousarray(rays.e1[idx])
+        self.e2 = np.ascontiguousarray(rays.e2[idx])
+        self.gargs = gravity.args(rays.t[idx])
+        self.w = np.ascontiguousarray(w, dtype=float)
+
+
+def _raw_residuals(data: _Data, line: Line) -> np.ndarray:
+    t_rel, gm, r0, vz, f = data.gargs
+    return kernels.line_residuals(data.S, data.u, data.e1, data.e2, t_rel, np.ones(len(t_rel)),
+                                  line.point, line.radiant, gm, r0, vz, f)
+
+
+def _offset(a: Line, b: Line) -> float:
+    d = a.point - b.point
+    return float(np.linalg.norm(d - np.dot(d, b.radiant) * b.radiant))
+
+
+def _solve(data: _Data, seed: Line, extra_w, max_nfev):
+    """One LM solve from ``seed`` with residual weights ``data.w * extra_w``."""
+    R0 = seed.radiant
+    basis = perpendicular_basis(R0)
+    a, b = basis
+    # Anchor: the seed line's point nearest the mean of the rays' closest points.
+    _, tau, _, _ = kernels.closest_points(data.S, data.u, seed.point, R0)
+    tau_mid = np.nanmedian(tau)
+    A = seed.point + (tau_mid if np.isfinite(tau_mid) else 0.0) * R0
+    w = np.ascontiguousarray(data.w * extra_w)
+    t_rel, gm, r0, vz, f = data.gargs
+
+    def unpack(p):
+        R = R0 + p[0] * a + p[1] * b
+        return A + p[2] * a + p[3] * b, R / np.sqrt(R @ R)
+
+    def fun(p):
+        P, R = unpack(p)
+        return kernels.line_residuals(data.S, data.u, data.e1, data.e2, t_rel, w, P, R,
+                                      gm, r0, vz, f).ravel()
+
+    def jac(p):
+        J = np.empty((2 * len(t_rel), 4))
+        for i in range(4):
+            dp = np.zeros(4)
+            dp[i] = _STEPS[i]
+            J[:, i] = (fun(p + dp) - fun(p - dp)) / (2.0 * _STEPS[i])
+        return J
+
+    sol = least_squares(fun, np.zeros(4), jac=jac, method="lm", x_scale="jac",
+                        ftol=1e-15, xtol=1e-15, gtol=1e-15, max_nfev=max_nfev)
+    if not np.all(np.isfinite(sol.fun)):
+        sol.success = False
+    P, R = unpack(sol.x)
+    line = Line(P, R)
+    # Jacobian at the solution, for the covariance; basis is seed-relative and the
+    # second pass (re-anchored at this solution) makes it the fitted direction's.
+    sol.jac = jac(sol.x)
+    sol.basis = basis
+    return line, sol
+
+
+def residual_summary(rays: Rays, line: Line, gravity: Gravity = OFF) -> np.ndarray:
+    """Unsigned angular residuals (N,) of every row against ``line`` (rad)."""
+    return project(rays, line, gravity).angle
