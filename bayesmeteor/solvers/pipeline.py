@@ -13,7 +13,7 @@ iterated to a fixed point instead of run a fixed number of times):
    lengths, re-derive station positions and (for az/alt data) lines of sight at the corrected
    times, and re-fit the line with gravity (t0 = the earliest corrected time).
 4. Reject points whose angular residual exceeds ``mean + 3 RMS`` of their station (kept if
-   fewer than 4 points would remain; never below 1 mas), and repeat step 3 once.
+   fewer than 4 points would remain; never below 10 mas), and repeat step 3 once.
 5. Lengths from the begin point, sliding-fit / FHAV / average speeds, lags, residuals, heights,
    orbit.
 
@@ -153,7 +153,7 @@ def lengths(rays: Rays, proj) -> tuple[np.ndarray, int]:
 
 
 def reject_outliers(rays: Rays, angle: np.ndarray, n_sigma: float = 3.0, min_keep: int = 4,
-                    floor_rad: float = 1e-3 * _ARCSEC) -> np.ndarray:
+                    floor_rad: float = 1e-2 * _ARCSEC) -> np.ndarray:
     """New ``used`` mask: per station, points with residual above ``mean + n_sigma RMS`` (and
     above ``floor_rad``, so noise-free data lose nothing) are dropped, unless fewer than
     ``min_keep`` points would remain."""
@@ -216,8 +216,9 @@ def _fhav_speed(rays: Rays, proj) -> float:
 
 def _converge(ctx: Context, rays: Rays, line: Line, solve_line, gravity_on: bool,
               grid: bool, grav: Gravity = OFF):
-    """Step 3 of the module docstring. Returns (rays, line, info, gravity, timing, passes)."""
-    timing, info, it = None, None, 0
+    """Step 3 of the module docstring. Returns (rays, line, info, gravity, timing, passes,
+    converged)."""
+    timing, info, it, converged = None, None, 0, False
     for it in range(1, int(ctx.opts["max_passes"]) + 1):
         d_off = 0.0
         if ctx.opts["estimate_timing"]:
@@ -235,8 +236,9 @@ def _converge(ctx: Context, rays: Rays, line: Line, solve_line, gravity_on: bool
         d_pos = float(np.linalg.norm(d - np.dot(d, line.radiant) * line.radiant))
         line, grav = new, grav_new
         if it > 1 and d_off < 1e-9 and d_ang < 1e-11 and d_pos < 1e-5:
+            converged = True
             break
-    return rays, line, info, grav, timing, it
+    return rays, line, info, grav, timing, it, converged
 
 
 def run_pipeline(event, method: str, options: dict, velocity: str) -> Solution:
@@ -262,8 +264,8 @@ def run_pipeline(event, method: str, options: dict, velocity: str) -> Solution:
             return fit.line, fit
         line, info = solve_line(rays, ip.line, OFF)
 
-    rays, line, info, grav, timing, passes = _converge(ctx, rays, line, solve_line,
-                                                       gravity_on, grid=True)
+    rays, line, info, grav, timing, passes, conv = _converge(ctx, rays, line, solve_line,
+                                                             gravity_on, grid=True)
     n_rejected = 0
     if opts["reject_outliers"]:
         used = reject_outliers(rays, project(rays, line, grav).angle,
@@ -271,13 +273,15 @@ def run_pipeline(event, method: str, options: dict, velocity: str) -> Solution:
         n_rejected = int(rays.used.sum() - used.sum())
         if n_rejected:
             rays = rays.with_used(used)
-            rays, line, info, grav, timing, p2 = _converge(ctx, rays, line, solve_line,
-                                                           gravity_on, grid=False, grav=grav)
+            rays, line, info, grav, timing, p2, conv = _converge(
+                ctx, rays, line, solve_line, gravity_on, grid=False, grav=grav)
             passes += p2
     ip_final = info if method == "ip" else intersecting_planes(rays, grav,
                                                                min_convergence_deg=min_q)
-    return _build(ctx, method, velocity, rays, line, grav, info, ip_final, timing, passes,
-                  n_rejected)
+    sol = _build(ctx, method, velocity, rays, line, grav, info, ip_final, timing, passes,
+                 n_rejected)
+    sol.optimizer["converged"] = conv
+    return sol
 
 
 # --------------------------------------------------------------------------- Solution
