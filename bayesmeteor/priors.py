@@ -161,7 +161,8 @@ class Normal(Prior):
 
     def log_prob(self, x):
         z = (np.asarray(x, dtype=float) - self.mu) / self.sigma
-        out = self._c - 0.5 * z * z
+        with np.errstate(over="ignore", invalid="ignore"):
+            out = self._c - 0.5 * z * z
         out = np.where(np.isnan(out), -np.inf, out)
         return float(out) if out.ndim == 0 else out
 
@@ -204,7 +205,8 @@ class TruncatedNormal(Prior):
     def log_prob(self, x):
         x = np.asarray(x, dtype=float)
         z = (x - self.mu) / self.sigma
-        out = np.where((x >= self.lo) & (x <= self.hi), self._c - 0.5 * z * z, -np.inf)
+        with np.errstate(over="ignore", invalid="ignore"):
+            out = np.where((x >= self.lo) & (x <= self.hi), self._c - 0.5 * z * z, -np.inf)
         return float(out) if out.ndim == 0 else out
 
     def log_prob_scalar(self, x):
@@ -234,7 +236,8 @@ class HalfNormal(Prior):
     def log_prob(self, x):
         x = np.asarray(x, dtype=float)
         z = x / self.sigma
-        out = np.where(x >= 0.0, self._c - 0.5 * z * z, -np.inf)
+        with np.errstate(over="ignore", invalid="ignore"):
+            out = np.where(x >= 0.0, self._c - 0.5 * z * z, -np.inf)
         return float(out) if out.ndim == 0 else out
 
     def log_prob_scalar(self, x):

@@ -225,9 +225,10 @@ def _open_backend(backend, k, n_ens, n_walkers, ndim):
         path = str(Path(backend))
         be = emcee.backends.HDFBackend(path, name=f"ensemble_{k}")
     it = be.iteration if be.initialized else 0
-    if it and be.shape != (n_walkers, ndim):
+    if it and tuple(int(v) for v in be.shape) != (n_walkers, ndim):
+        shape = tuple(int(v) for v in be.shape)
         raise ValidationError(f"backend {path or be!r}: stored chain has (walkers, ndim) = "
-                              f"{be.shape}, this run has ({n_walkers}, {ndim})")
+                              f"{shape}, this run has ({n_walkers}, {ndim})")
     return be, path, it
 
 
