@@ -319,17 +319,21 @@ def test_plain_callable_mcmc_isotropic():
 def test_hdf5_resume_continues_the_same_chain(toy, tmp_path):
     pytest.importorskip("h5py")
     path = tmp_path / "chain.h5"
-    full = _short(toy, 9, max_steps=300, n_ensembles=2)
+    full = _short(toy, 9, max_steps=200, n_ensembles=2)
     first = _short(toy, 9, max_steps=100, n_ensembles=2, backend=path)
     assert first.settings["backend"] == str(path)
-    resumed = _short(toy, 9, max_steps=300, n_ensembles=2, backend=path)
+    resumed = _short(toy, 9, max_steps=200, n_ensembles=2, backend=path)
     assert resumed.settings["resumed_from_step"] == 100
     np.testing.assert_array_equal(resumed.chain, full.chain)
     np.testing.assert_array_equal(resumed.blobs["log_likelihood"], full.blobs["log_likelihood"])
     np.testing.assert_array_equal(resumed.diagnostics.acceptance_fraction,
                                   full.diagnostics.acceptance_fraction)
-    again = _short(toy, 9, max_steps=300, n_ensembles=2, backend=path)  # nothing left to do
+    again = _short(toy, 9, max_steps=200, n_ensembles=2, backend=path)  # nothing left to do
     np.testing.assert_array_equal(again.chain, full.chain)
+    none = _short(toy, None, max_steps=200, n_ensembles=2, backend=path)
+    assert none.settings["seed_entropy"] == "9"  # the stored seed, not the fresh one
+    with pytest.raises(ValidationError, match=r"only 2 of 3 ensembles"):
+        _short(toy, 9, n_ensembles=3, backend=path)
     with pytest.raises(ValidationError, match=r"\(walkers, ndim\) = \(32, 3\).*\(40, 3\)"):
         _short(toy, 9, n_walkers=40, n_ensembles=2, backend=path)
 
@@ -441,3 +445,15 @@ def test_build_without_model(converged):
     assert set(dt.children) >= {"posterior", "warmup_posterior", "sample_stats"}
     assert dt["warmup_posterior"].sizes["draw"] == converged.diagnostics.burn_in
     assert dt.attrs["n_ensembles"] == 2
+
+
+def test_thinning_and_burn_in_rule(toy):
+    r = _short(toy, 2, max_steps=400, thin="auto")
+    d = r.diagnostics
+    assert d.thin == max(1, int(np.min(d.tau) // 2))
+    assert r.posterior_chain().shape == (1, len(range(d.burn_in, 400, d.thin)), 32, 3)
+    dt = r.to_datatree()
+    assert dt["posterior"].sizes["draw"] == d.n_draws
+    np.testing.assert_array_equal(np.diff(dt["posterior"]["draw"].values), d.thin)
+    with pytest.raises(ValidationError, match="thin must be"):
+        _short(toy, 2, max_steps=10, thin=0)

@@ -310,15 +310,23 @@ def run_emcee(target, initial_point=None, initial_cov=None, *, priors: PriorSet 
     bounds = pri.bounds if pri is not None else None
 
     samplers, states, paths, resumed = [], [], [], []
+    stored_entropy = None
+    opened = [_open_backend(backend, k, n_ens, nw, ndim) for k in range(n_ens)]
+    its = [it for _, _, it in opened]
+    if any(its) and not all(its):
+        raise ValidationError(f"backend {opened[0][1]}: only {sum(map(bool, its))} of {n_ens} "
+                              "ensembles have a stored chain; resume with the original "
+                              "n_ensembles or use a new file")
     for k, child in enumerate(ss.spawn(n_ens)):
         init_seq, mcmc_seq = child.spawn(2)
-        be, path, it = _open_backend(backend, k, n_ens, nw, ndim)
+        be, path, it = opened[k]
         paths.append(path)
         sampler = emcee.EnsembleSampler(
             nw, ndim, fn, pool=pool, moves=make_moves(moves), backend=be,
             blobs_dtype=_BLOBS_DTYPE if has_blobs else None)
         if it:
             stored = _hdf_attr(be, "bayesmeteor_seed_entropy")
+            stored_entropy = stored_entropy or stored
             if seed is not None and stored is not None and stored != str(ss.entropy):
                 warnings.warn(f"resuming {path}: it was started with seed entropy {stored}, "
                               f"not {ss.entropy}; the stored generator state continues",
@@ -387,7 +395,8 @@ def run_emcee(target, initial_point=None, initial_cov=None, *, priors: PriorSet 
     settings = {
         "seed": "" if seed is None else str(seed if not isinstance(seed, np.random.SeedSequence)
                                             else seed.entropy),
-        "seed_entropy": str(ss.entropy), "moves": _describe_moves(moves), "n_walkers": nw,
+        "seed_entropy": stored_entropy or str(ss.entropy), "moves": _describe_moves(moves),
+        "n_walkers": nw,
         "n_ensembles": n_ens, "max_steps": rule.max_steps,
         "min_tau_multiple": rule.min_tau_multiple, "tau_rtol": rule.tau_rtol,
         "check_every": rule.check_every, "burn_in_tau": rule.burn_in_tau,
