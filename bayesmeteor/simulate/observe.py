@@ -12,13 +12,16 @@ the apparent radiant ``R`` and speed follow exactly from the two-body hyperbola
 through ``P_r`` along ``-R`` with the along-track length of the dynamics model, plus gravity's
 cross-track pull::
 
-    X(t) = P_r - (L(t) - L(t_r)) R - 1/2 g (t - t_r)^2 r_perp,   r_perp = r^ - (r^ . R) R
+    X(t) = X0(t) + D(t),   X0(t) = P_r - (L(t) - L(t_r)) R,
+    D(t) = int_{t_r}^{t} (t - t') a_perp(t') dt',   a_perp = -GM/|X0|^2 (r^ - (r^ . R) R)
 
-with ``g = GM / |X|^2`` and ``r^`` the geocentric vertical of the straight-line point. Only the
-cross-track part is added because the ablation model's L(t) already contains gravity's
-along-track component (and a kinematic L(t) is by definition the along-track motion). This is
-the second-order expansion of the two-body path about ``P_r`` (its tangent there is exactly
-``R``; the neglected terms grow like t^3: metres for a 6.5 s fireball).
+with ``r^`` the geocentric vertical of the straight-line point: the first-order solution of the
+two-body equation about the tangent line at ``P_r`` (its tangent there is exactly ``R``), with
+the pull's variation along the path kept (it is 1.3 % between 75 and 35 km; the drop of a 6.5 s
+fireball is ~200 m, and ``1/2 g t^2`` with a constant g would be off by ~1 m, ``1/2 g(t) t^2``
+by ~2 m). Second-order terms (the drop changing g) are at the centimetre level. Only the
+cross-track part of gravity is added because the ablation model's L(t) already contains its
+along-track component (and a kinematic L(t) is by definition the along-track motion).
 
 Ablation showers: ``R`` is first computed at an anchor point placed inside the FOV overlap at
 the height of peak brightness; the ablation model starts 180 km high on that line with the
@@ -215,7 +218,7 @@ class Context:
             o = self.options
             self._atm[key] = AtmosphereTable.from_msis(
                 hour.datetime, self.net.lat0_deg, self.net.lon0_deg, f107=o.f107,
-                f107a=o.f107a, ap=o.ap)
+                f107a=o.f107a, ap=o.ap, h_min=10e3, h_max=200e3, dh=200.0)
         return self._atm[key]
 
 
@@ -256,23 +259,51 @@ def _hermite(t, tk, yk, dyk):
 
 
 class _Track:
-    """X(ta) on the line through ``p_r`` (GCRS) along ``-r_hat`` (module docstring)."""
+    """X(ta) on the line through ``p_r`` (GCRS) along ``-r_hat``, plus the cross-track gravity
+    displacement (module docstring)."""
+
+    _DROP_STEP_S = 2e-3
 
     def __init__(self, p_r, r_hat, ta_r, length, speed, lum, window, gravity):
         self.p_r, self.r_hat, self.ta_r = p_r, r_hat, ta_r
         self.length, self.speed, self.lum = length, speed, lum
         self.l_r = float(length(np.array([ta_r]))[0])
         self.window, self.gravity = window, gravity
+        if gravity:
+            self._drop_table()
+
+    def line(self, ta) -> np.ndarray:
+        return self.p_r - (self.length(np.asarray(ta, float)) - self.l_r)[:, None] * self.r_hat
+
+    def _drop_table(self):
+        # D(u) = int_0^u (u - u') a_perp(u') du' with u = ta - ta_r, by cumulative trapezoids
+        # on a grid that has u = 0 as a node; a_perp is gravity's cross-track part on the line.
+        h = self._DROP_STEP_S
+        lo = min(self.window[0], self.ta_r) - self.ta_r - 2 * h
+        hi = max(self.window[1], self.ta_r) - self.ta_r + 2 * h
+        u = np.arange(math.floor(lo / h), math.ceil(hi / h) + 1) * h
+        x = self.line(u + self.ta_r)
+        r2 = np.sum(x * x, axis=1)
+        rh = x / np.sqrt(r2)[:, None]
+        a = -(GM_EARTH / r2)[:, None] * (rh - (rh @ self.r_hat)[:, None] * self.r_hat)
+        i0 = int(np.argmin(np.abs(u)))
+
+        def cum(f):
+            c = np.concatenate([np.zeros((1, 3)), np.cumsum(0.5 * h * (f[1:] + f[:-1]), axis=0)])
+            return c - c[i0]
+
+        self._u, self._ca, self._cb = u, cum(a), cum(u[:, None] * a)
+
+    def drop(self, ta) -> np.ndarray:
+        u = np.asarray(ta, float) - self.ta_r
+        ca = np.stack([np.interp(u, self._u, self._ca[:, k]) for k in range(3)], axis=1)
+        cb = np.stack([np.interp(u, self._u, self._cb[:, k]) for k in range(3)], axis=1)
+        return u[:, None] * ca - cb
 
     def positions(self, ta) -> np.ndarray:
         ta = np.asarray(ta, float)
-        x = self.p_r - (self.length(ta) - self.l_r)[:, None] * self.r_hat
-        if self.gravity:
-            r2 = np.sum(x * x, axis=1)
-            rh = x / np.sqrt(r2)[:, None]
-            perp = rh - (rh @ self.r_hat)[:, None] * self.r_hat
-            x = x - (0.5 * GM_EARTH / r2 * (ta - self.ta_r) ** 2)[:, None] * perp
-        return x
+        x = self.line(ta)
+        return x + self.drop(ta) if self.gravity else x
 
 
 def _ablation_functions(res):

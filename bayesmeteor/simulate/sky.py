@@ -3,7 +3,7 @@
 * **Solar longitude** is the project's definition (:mod:`bayesmeteor.orbit.heliocentric`): the
   J2000 mean-ecliptic longitude of the Sun seen from the Earth's centre, geometric, from the JPL
   ephemeris (DE421 by default; nothing is downloaded). :func:`time_at_solar_longitude` inverts
-  it by Newton iteration (converges to < 1e-9 deg in 3-4 steps).
+  it by Newton iteration (converges to < 1e-9 deg in 2-3 steps).
 * **Sun altitude** is the geometric altitude of the Sun's centre above the station's WGS84
   horizon (no refraction: astronomical twilight is defined on the geometric Sun). The Sun's
   direction is the geocentric one (the 4e-5 rad parallax of a station is ignored).
@@ -68,14 +68,17 @@ def time_at_solar_longitude(year: int, sol_lon_deg: float) -> Time:
 
 
 def time_at_solar_longitude_from(guess: Time, sol_lon_deg: float) -> Time:
-    """Newton refinement of the instant near ``guess`` with solar longitude ``sol_lon_deg``."""
+    """Newton refinement of the instant near ``guess`` with solar longitude ``sol_lon_deg``
+    (exact derivative d lambda/dt = (x vy - y vx) / (x^2 + y^2) in the ecliptic)."""
     g = guess.tdb
     jd1, jd2 = float(g.jd1), float(g.jd2)
     for _ in range(8):
-        pe, _ = earth_heliocentric_posvel_jd(jd1, jd2)
-        err = (sol_lon_deg - float(solar_longitude_deg(to_ecliptic(pe))) + 180.0) % 360.0 - 180.0
-        jd2 += err / _DEG_PER_DAY
-        if abs(err) < 1e-10:
+        pe, ve = earth_heliocentric_posvel_jd(jd1, jd2)
+        p, v = to_ecliptic(pe), to_ecliptic(ve)
+        err = (sol_lon_deg - float(solar_longitude_deg(p)) + 180.0) % 360.0 - 180.0
+        rate = np.degrees((p[0] * v[1] - p[1] * v[0]) / (p[0] ** 2 + p[1] ** 2)) * 86400.0
+        jd2 += err / rate
+        if abs(err) < 1e-9:
             break
     return Time(jd1, jd2, format="jd", scale="tdb").utc
 
