@@ -298,6 +298,8 @@ def test_walkers_start_inside_support():
     start = r.chain[0, 0]
     assert np.all(start[:, 0] >= 0) and np.all(np.abs(start[:, 1]) <= 0.5)
     assert np.all(np.isfinite(r.log_prob))
+    r2 = _short((m, pri), 3, max_steps=1)  # the (model, priors) form
+    np.testing.assert_array_equal(r2.chain, r.chain)
     with pytest.raises(ConvergenceError, match=r"could not start 32 of 32 walkers.*log-prob"):
         run_emcee(lambda t: -math.inf, [0.0, 0.0], np.eye(2), seed=1, max_init_attempts=3,
                   **FAST)
@@ -379,6 +381,7 @@ def test_datatree_layout(radiant_tree):
 
 
 def test_netcdf_round_trip(radiant_tree, tmp_path):
+    pytest.importorskip("h5netcdf")  # the netCDF4/HDF5 engine for grouped files
     path = tmp_path / "post.nc"
     to_netcdf(radiant_tree, path)
     back = from_netcdf(path)

@@ -125,6 +125,10 @@ class SamplingResult:
 
 def _target(target, priors, param_names):
     """-> (log_prob_fn, model, priors, names, units, has_blobs)."""
+    if isinstance(target, tuple) and len(target) == 2 and isinstance(target[0], Model):
+        if priors is not None:
+            raise ValidationError("give priors either in the (model, priors) pair or as priors=")
+        target, priors = target
     if isinstance(target, Model):
         pri = priors if priors is not None else target.default_priors()
         post = LogPosterior(target, pri)
@@ -259,9 +263,10 @@ def run_emcee(target, initial_point=None, initial_cov=None, *, priors: PriorSet 
 
     Parameters
     ----------
-    target : Model, LogPosterior or callable
+    target : Model, (Model, PriorSet), LogPosterior or callable
         A :class:`~bayesmeteor.likelihoods.Model` (combined with ``priors`` or its
-        ``default_priors()``), a ready :class:`LogPosterior`, or a plain function
+        ``default_priors()``), a ``(model, priors)`` pair, a ready :class:`LogPosterior`, or
+        a plain function
         ``log_prob(theta) -> float`` (then ``initial_point``/``initial_cov`` are required).
     initial_point, initial_cov : array (ndim,), (ndim, ndim), optional
         Laplace approximation the walkers start from; default the model's.
