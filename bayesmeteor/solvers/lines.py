@@ -54,14 +54,16 @@ class LineFit:
         Final objective, 1/2 sum of squared weighted residuals (rad^2; for ``loss="l1"`` the
         last reweighted one).
     rms_arcsec : float
-        RMS angular residual of the used points (unweighted, arcsec).
+        RMS angular residual of the used points (unweighted, arcsec). The residuals are the
+        cross-track part of the errors only, so this estimates the per-axis sigma.
     nfev : int
         Residual evaluations (all passes; the Jacobian's are not counted).
     success : bool
     message : str
     covariance : ndarray (4, 4)
         Covariance of ``(alpha, beta, x, y)`` about the solution (rad, m), scaled by the
-        residual variance (an a-posteriori estimate).
+        residual variance ``sum(r^2) / (N - 4)`` (an a-posteriori estimate; one degree of
+        freedom per ray since the along-track error component leaves no residual).
     basis : ndarray (2, 3)
         The perpendicular unit vectors ``a, b`` of ``alpha, beta`` (GCRS).
     radiant_covariance : ndarray (3, 3)
@@ -140,9 +142,11 @@ def fit_line(rays: Rays, seed: Line, gravity: Gravity = OFF, *, loss: str = "l2"
                        _offset(line, prev) < 1e-5):
             break
     J = sol.jac
-    m = J.shape[0]
     cost = float(sol.cost)
-    s2 = 2.0 * cost / max(m - 4, 1)
+    # One degree of freedom per ray, not two: the component of a ray's error along the
+    # meteor's apparent path only slides its closest point along the line and leaves no
+    # residual, so the residual variance is sum(r^2) / (N - 4).
+    s2 = 2.0 * cost / max(idx.size - 4, 1)
     try:
         cov = np.linalg.inv(J.T @ J) * s2
     except np.linalg.LinAlgError:

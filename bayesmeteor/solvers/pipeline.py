@@ -8,7 +8,8 @@ iterated to a fixed point instead of run a fixed number of times):
 
 1. Rays at zero (or user-fixed) offsets; IP solution (the seed; convergence angles).
 2. LoS fit without gravity.
-3. Repeat until the offsets change by < 1e-9 s and the line by < 1e-11 rad: project the rays
+3. Repeat until the offsets and the line change by less than 1e-4 of their uncertainties (at
+   least 1e-9 s, 1e-11 rad, 1e-5 m; :func:`_tolerances`): project the rays
    onto the current line (with the current gravity drop), estimate the offsets from the
    lengths, re-derive station positions and (for az/alt data) lines of sight at the corrected
    times, and re-fit the line with gravity (t0 = the earliest corrected time).
@@ -235,10 +236,25 @@ def _converge(ctx: Context, rays: Rays, line: Line, solve_line, gravity_on: bool
         d = new.point - line.point
         d_pos = float(np.linalg.norm(d - np.dot(d, line.radiant) * line.radiant))
         line, grav = new, grav_new
-        if it > 1 and d_off < 1e-9 and d_ang < 1e-11 and d_pos < 1e-5:
+        tol_t, tol_a, tol_p = _tolerances(info, timing, rays)
+        if it > 1 and d_off < tol_t and d_ang < tol_a and d_pos < tol_p:
             converged = True
             break
     return rays, line, info, grav, timing, it, converged
+
+
+def _tolerances(info, timing, rays) -> tuple[float, float, float]:
+    """Convergence tolerances of the passes (offsets s, direction rad, position m): 1e-4 of
+    the statistical uncertainties (noisy data then stop once the remaining change is
+    irrelevant; the optimiser's own jitter is ~1e-9 rad), never below 1e-9 s, 1e-11 rad and
+    1e-5 m (noise-free data then converge to ~1e-12 of everything)."""
+    sig_a = sig_p = sig_t = 0.0
+    if isinstance(info, LineFit) and np.all(np.isfinite(info.covariance)):
+        sig_a = float(np.sqrt(np.trace(info.radiant_covariance)))
+        sig_p = float(np.sqrt(info.covariance[2, 2] + info.covariance[3, 3]))
+    if timing is not None and np.isfinite(timing.rms_s):
+        sig_t = timing.rms_s / np.sqrt(max(int(rays.used.sum()), 1))
+    return max(1e-9, 1e-4 * sig_t), max(1e-11, 1e-4 * sig_a), max(1e-5, 1e-4 * sig_p)
 
 
 def run_pipeline(event, method: str, options: dict, velocity: str) -> Solution:

@@ -86,9 +86,15 @@ class _Problem:
         self.centre, self.half = 0.5 * (lo + hi), max(0.5 * (hi - lo), 1e-6)
         self.degree = degree
         self.w = np.ones(len(self.t))
+        self._last = {}
 
     def lengths(self, j, dt):
-        return self.d[j] if self.lengths_fn is None else self.lengths_fn(j, dt)
+        if self.lengths_fn is None:
+            return self.d[j]
+        hit = self._last.get(j)
+        if hit is None or hit[0] != dt:        # stations held still reuse their lengths
+            hit = self._last[j] = (dt, self.lengths_fn(j, dt))
+        return hit[1]
 
     def fit(self, offsets, stations):
         """Weighted residuals (m * weight), coefficients and degree of the shared curve."""
@@ -138,7 +144,7 @@ def estimate_offsets(t_list, d_list, *, reference: int, fixed: dict | None = Non
         if grid:
             placed = [j for j in live if not free[j]]
             order = sorted(free_idx, key=lambda j: -len(t_list[j]))
-            n_grid = int(np.clip(2 * max_toffset / 0.005 + 1, 201, 4001))
+            n_grid = int(np.clip(2 * max_toffset / 0.01 + 1, 101, 4001))
             trial = np.linspace(-max_toffset, max_toffset, n_grid)
             for j in order:
                 costs = np.empty(n_grid)
@@ -148,8 +154,9 @@ def estimate_offsets(t_list, d_list, *, reference: int, fixed: dict | None = Non
                     costs[g] = r @ r
                 offsets[j] = trial[int(np.argmin(costs))]
                 placed.append(j)
-        offsets = _refine(prob, offsets, free_idx, live, max_toffset)
-        # Reweight by each station's scatter about the shared curve, then refine again.
+        if grid:
+            offsets = _refine(prob, offsets, free_idx, live, max_toffset)
+        # Weight each station by its scatter about the shared curve, then refine (once more).
         r, _, _ = prob.fit(offsets, live)
         rms = _station_rms(r, prob, live, m)
         floor = max(1e-3, 1e-3 * np.nanmax(rms[live]))

@@ -10,7 +10,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.optimize import least_squares
 
 __all__ = ["SlidingFit", "sliding_fit", "fhav", "average_velocity", "initial_slope_guess",
            "line_fit"]
@@ -71,20 +70,47 @@ def initial_slope_guess(t_list, d_list, part: float = 0.25) -> float:
     return float(np.median(vs))
 
 
-def _robust_line(t, d, w, x0, f_scale):
-    """Soft-L1 fit ``d = v t + c`` started from slope ``x0[0]``; returns (v, c, result)."""
-    sw = np.sqrt(w)
+def _robust_line(t, d, w, f_scale, max_iter=60):
+    """Soft-L1 fit ``d = v t + c``: minimises ``sum w phi(r)`` with
+    ``phi(r) = 2 f^2 (sqrt(1 + (r/f)^2) - 1)`` (scipy's ``soft_l1`` objective, as WMPL). The
+    objective is convex, so a damped Newton iteration from the OLS line converges to the same
+    minimum as a general optimiser, an order of magnitude faster. Returns ``(v, c, sigma_v)``;
+    ``sigma_v`` is its sandwich standard error."""
     tc = float(np.mean(t))
+    A = np.column_stack([t - tc, np.ones_like(t)])
+    p = np.linalg.lstsq(A * np.sqrt(w)[:, None], d * np.sqrt(w), rcond=None)[0]
+    f2 = f_scale * f_scale
 
-    def fun(p):
-        return sw * (d - (p[0] * (t - tc) + p[1]))
+    def objective(q):
+        r = d - A @ q
+        return float(np.sum(w * 2.0 * f2 * (np.sqrt(1.0 + r * r / f2) - 1.0))), r
 
-    J = -np.column_stack([sw * (t - tc), sw])
-    c0 = float(np.median(d - x0[0] * (t - tc)))
-    sol = least_squares(fun, np.array([x0[0], c0]), jac=lambda p: J,
-                        loss="soft_l1", f_scale=f_scale, method="trf")
-    v, c0 = sol.x
-    return float(v), float(c0 - v * tc), sol
+    obj, r = objective(p)
+    for _ in range(max_iter):
+        z = 1.0 + r * r / f2
+        grad = -A.T @ (w * 2.0 * r / np.sqrt(z))
+        H = A.T @ (A * (w * 2.0 / z**1.5)[:, None])
+        step = np.linalg.solve(H, -grad)
+        lam = 1.0
+        while True:
+            new_obj, new_r = objective(p + lam * step)
+            if new_obj <= obj or lam < 1e-6:
+                break
+            lam *= 0.5
+        p = p + lam * step
+        done = abs(lam * step[0]) <= 1e-12 * max(abs(p[0]), 1.0) or new_obj >= obj
+        obj, r = new_obj, new_r
+        if done:
+            break
+    # Sandwich (M-estimator) covariance H^-1 B H^-1, B = sum (w phi')^2 a a^T: reduces to
+    # sigma^2 (A^T A)^-1 for least squares and stays calibrated in the L1-like regime.
+    z = 1.0 + r * r / f2
+    Hinv = np.linalg.pinv(A.T @ (A * (w * 2.0 / z**1.5)[:, None]))
+    g = w * 2.0 * r / np.sqrt(z)
+    cov = Hinv @ (A.T @ (A * (g * g)[:, None])) @ Hinv * t.size / max(t.size - 2, 1)
+    sigma_v = float(np.sqrt(cov[0, 0]))
+    v, c0 = float(p[0]), float(p[1])
+    return v, c0 - v * tc, sigma_v
 
 
 def sliding_fit(t, d, w=None, n_stations: int = 1, v0: float | None = None, *,
@@ -116,27 +142,19 @@ def sliding_fit(t, d, w=None, n_stations: int = 1, v0: float | None = None, *,
             e = min(e, n - 1) if n > 4 else n
             if e - b < 3:
                 continue
-            v, c, sol = _robust_line(t[b:e], d[b:e], w[b:e], (v0, 0.0), f_scale)
+            v, c, sig = _robust_line(t[b:e], d[b:e], w[b:e], f_scale)
             lag = d - (v * t + c)
-            lag_slope, _, _ = _robust_line(t, lag, w, (0.0, 0.0), f_scale)
+            lag_slope, _, _ = _robust_line(t, lag, w, f_scale)
             if lag_slope > max_lag_slope:
                 continue
             r = d[b:e] - (v * t[b:e] + c)
             score = float(np.sqrt(np.sum(w[b:e] * r ** 2) / np.sum(w[b:e])))
             if best is None or score < best[0]:
-                best = (score, v, c, b, e, float(p), sol)
+                best = (score, v, c, b, e, float(p), sig)
     if best is None:
         c = float(np.mean(d - v0 * t))
         return SlidingFit(v=abs(v0), c=c, sigma_v=float("nan"), start=0, end=n, fraction=1.0,
                           score=float("nan"), accepted=False)
-    score, v, c, b, e, p, sol = best
-    m = e - b
-    J = sol.jac
-    # Robust residual variance: 2 * cost is the soft-L1 objective ~ sum of squares inside f.
-    s2 = 2.0 * sol.cost / max(m - 2, 1)
-    try:
-        sigma_v = float(np.sqrt(np.linalg.inv(J.T @ J)[0, 0] * s2))
-    except np.linalg.LinAlgError:
-        sigma_v = float("nan")
+    score, v, c, b, e, p, sigma_v = best
     return SlidingFit(v=abs(v), c=c, sigma_v=sigma_v, start=b, end=e, fraction=p, score=score,
                       accepted=True)
