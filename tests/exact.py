@@ -76,7 +76,8 @@ def exact_event(*, stations=TRIANGLE, reference="2019-12-14T03:00:00",
     offsets = dict(offsets or {})
     fps = np.broadcast_to(np.asarray(fps, dtype=float), (n_st,))
     if windows is None:
-        windows = [(0.0, 0.9), (0.1, 1.0), (0.05, 0.95), (0.0, 0.8)][:n_st]
+        base = [(0.0, 0.9), (0.1, 1.0), (0.05, 0.95), (0.0, 0.8)]
+        windows = [base[j % 4] for j in range(n_st)]
     if windows[0][0] != 0.0:
         raise ValueError("the first station's window must start at 0 (gravity reference)")
 

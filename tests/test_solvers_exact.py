@@ -220,3 +220,23 @@ def test_gravity_long_fireball():
         assert 0.08 < r[3] < 0.25 and abs(r[2] - r[3]) < 0.01
     assert on_simple[2] < 1e-7 and abs(on_simple[4]) < TOL_V
     assert on_kepler[2] < 1e-4 and abs(on_kepler[4]) < 0.5
+
+
+def test_outlier_rejected_and_weights(events):
+    ev = events[("radec", True)]
+    b = ev.stations[1]
+    ra = b.ra_deg.copy()
+    ra[7] += 0.5                                 # one 0.5 deg outlier
+    bad_b = bm.Station(b.id, b.lat_deg, b.lon_deg, b.height_m, b.t_s, ra_deg=ra,
+                       dec_deg=b.dec_deg, fps=b.fps)
+    bad = bm.Event(ev.reference_utc, [ev.stations[0], bad_b, ev.stations[2]],
+                   conventions=ev.conventions, truth=ev.truth)
+    sol = solve(bad, "los")
+    assert sol.n_rejected == 1 and not sol.station("B").used[7]
+    assert radiant_error_deg(sol, bad) < TOL_DEG and _offset_error(sol, bad) < TOL_T
+    assert sol.station("B").residual_arcsec[7] > 300       # still reported
+    kept = solve(bad, "los", reject_outliers=False)
+    assert kept.n_rejected == 0 and radiant_error_deg(kept, bad) > 1e-3
+    weighted = solve(ev, "los", station_weights="incidence")
+    assert radiant_error_deg(weighted, ev) < TOL_DEG
+    assert {s.weight for s in weighted.stations} != {1.0}

@@ -10,8 +10,14 @@ with a one-line decorator::
     def solve_mc(event, seed=None, **options) -> Solution: ...
 
 A method that is not registered yet is looked up by convention: ``solve(event, "mpf-const")``
-imports ``bayesmeteor.solvers.mpf`` (the part of the name before the first "-", with "-"
-read as "_" otherwise), whose import registers it.
+imports ``bayesmeteor.solvers.mpf`` (the part of the name before the first "-"), whose import
+registers it; so ``mc.py`` registering ``"mc"`` needs no edit here.
+
+Conventions of every method: inertial frame GCRS (m, s); the radiant unit vector points
+*towards* the radiant (the meteor moves along ``-R``); the apparent radiant is the direction of
+the fitted inertial line (the stations move with the Earth, so its rotation is in it); clock
+offsets are added to each station's times to put it on the reference station's clock, whose
+own error from UTC cannot be estimated (it is taken as right).
 
 Options common to the classical pipeline (unknown names raise ValidationError):
 
@@ -76,7 +82,7 @@ def available_methods() -> list[str]:
 def _lookup(method: str) -> Callable:
     key = str(method).lower()
     if key not in METHODS:
-        module = key.split("-")[0].replace("-", "_")
+        module = key.split("-")[0]
         try:
             importlib.import_module(f"{__name__}.{module}")
         except ModuleNotFoundError as exc:

@@ -33,8 +33,8 @@ import numpy as np
 from scipy.optimize import least_squares
 
 from .. import kernels
-from ..errors import ValidationError
-from .rays import OFF, Gravity, Line, Rays, project
+from ..errors import ConvergenceError, ValidationError
+from .rays import OFF, Gravity, Line, Rays
 
 __all__ = ["LineFit", "fit_line", "ray_weights", "perpendicular_basis"]
 
@@ -143,6 +143,9 @@ def fit_line(rays: Rays, seed: Line, gravity: Gravity = OFF, *, loss: str = "l2"
             break
     J = sol.jac
     cost = float(sol.cost)
+    if not np.isfinite(cost):
+        raise ConvergenceError(f"LoS fit: non-finite residuals ({message}); a line of sight is "
+                               "parallel to the trajectory or the seed is far off")
     # One degree of freedom per ray, not two: the component of a ray's error along the
     # meteor's apparent path only slides its closest point along the line and leaves no
     # residual, so the residual variance is sum(r^2) / (N - 4).
@@ -223,7 +226,3 @@ def _solve(data: _Data, seed: Line, extra_w, max_nfev):
     sol.basis = basis
     return line, sol
 
-
-def residual_summary(rays: Rays, line: Line, gravity: Gravity = OFF) -> np.ndarray:
-    """Unsigned angular residuals (N,) of every row against ``line`` (rad)."""
-    return project(rays, line, gravity).angle

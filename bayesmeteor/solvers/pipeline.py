@@ -42,7 +42,7 @@ from .timing import TimingResult, estimate_offsets
 from .velocity import average_velocity, fhav, initial_slope_guess, sliding_fit
 
 __all__ = ["DEFAULTS", "Context", "resolve_options", "run_pipeline", "make_gravity",
-           "lengths", "reject_outliers"]
+           "lengths", "reject_outliers", "timing_step", "converge", "build_solution"]
 
 _ARCSEC = np.pi / 180.0 / 3600.0
 
@@ -200,7 +200,10 @@ def _lengths_fn(ctx: Context, rays: Rays, line: Line, grav: Gravity):
     return fn
 
 
-def _timing(ctx: Context, rays: Rays, line: Line, grav: Gravity, grid: bool) -> TimingResult:
+def timing_step(ctx: Context, rays: Rays, line: Line, grav: Gravity, grid: bool) -> TimingResult:
+    """Clock offsets from the rays projected onto ``line`` (the stations moved to every trial
+    offset, see :func:`_lengths_fn`); ``grid`` brackets them first. Its ``rms_s`` is this
+    project's smooth counterpart of WMPL's timing cost (usable e.g. to rank Monte Carlo runs)."""
     opts = ctx.opts
     return estimate_offsets(rays.per_station(rays.t_raw), [None] * rays.n_stations,
                             reference=ctx.ref, fixed=ctx.fixed,
@@ -215,15 +218,16 @@ def _fhav_speed(rays: Rays, proj) -> float:
     return fhav(rays.t[rays.used], L[rays.used])[0]
 
 
-def _converge(ctx: Context, rays: Rays, line: Line, solve_line, gravity_on: bool,
+def converge(ctx: Context, rays: Rays, line: Line, solve_line, gravity_on: bool,
               grid: bool, grav: Gravity = OFF):
-    """Step 3 of the module docstring. Returns (rays, line, info, gravity, timing, passes,
-    converged)."""
+    """Step 3 of the module docstring: alternate ``timing_step`` and
+    ``solve_line(rays, previous_line, gravity) -> (line, info)`` from ``line`` until both
+    settle. Returns (rays, line, info, gravity, timing, passes, converged)."""
     timing, info, it, converged = None, None, 0, False
     for it in range(1, int(ctx.opts["max_passes"]) + 1):
         d_off = 0.0
         if ctx.opts["estimate_timing"]:
-            timing = _timing(ctx, rays, line, grav, grid=grid and it == 1)
+            timing = timing_step(ctx, rays, line, grav, grid=grid and it == 1)
             d_off = float(np.max(np.abs(timing.offsets - rays.offsets)))
             if d_off > 0:
                 rays = build_rays(ctx.event, timing.offsets, used=rays.used)
@@ -280,7 +284,7 @@ def run_pipeline(event, method: str, options: dict, velocity: str) -> Solution:
             return fit.line, fit
         line, info = solve_line(rays, ip.line, OFF)
 
-    rays, line, info, grav, timing, passes, conv = _converge(ctx, rays, line, solve_line,
+    rays, line, info, grav, timing, passes, conv = converge(ctx, rays, line, solve_line,
                                                              gravity_on, grid=True)
     n_rejected = 0
     if opts["reject_outliers"]:
@@ -289,12 +293,12 @@ def run_pipeline(event, method: str, options: dict, velocity: str) -> Solution:
         n_rejected = int(rays.used.sum() - used.sum())
         if n_rejected:
             rays = rays.with_used(used)
-            rays, line, info, grav, timing, p2, conv = _converge(
+            rays, line, info, grav, timing, p2, conv = converge(
                 ctx, rays, line, solve_line, gravity_on, grid=False, grav=grav)
             passes += p2
     ip_final = info if method == "ip" else intersecting_planes(rays, grav,
                                                                min_convergence_deg=min_q)
-    sol = _build(ctx, method, velocity, rays, line, grav, info, ip_final, timing, passes,
+    sol = build_solution(ctx, method, velocity, rays, line, grav, info, ip_final, timing, passes,
                  n_rejected)
     sol.optimizer["converged"] = conv
     return sol
@@ -313,9 +317,12 @@ def _point(lat, lon, h, t, L, k, **extra) -> dict:
             "t_s": float(t[k]), "length_m": float(L[k]), **extra}
 
 
-def _build(ctx: Context, method: str, velocity: str, rays: Rays, line: Line, grav: Gravity,
-           info, ip: PlanesResult, timing: TimingResult | None, passes: int,
-           n_rejected: int) -> Solution:
+def build_solution(ctx: Context, method: str, velocity: str, rays: Rays, line: Line, grav: Gravity,
+                   info, ip: PlanesResult, timing: TimingResult | None, passes: int,
+                   n_rejected: int) -> Solution:
+    """The :class:`Solution` of a converged line: lengths, speeds (``velocity`` = "sliding" or
+    "fhav" picks v_init), per-point residuals and positions, begin/end, orbit. ``info`` is the
+    last LineFit (LoS) or PlanesResult (IP)."""
     event, opts = ctx.event, ctx.opts
     proj = project(rays, line, grav)
     L, kb = lengths(rays, proj)

@@ -10,7 +10,7 @@ the Earth, so they are re-derived for every new set of offsets (:meth:`Event.geo
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -111,14 +111,22 @@ class Rays:
     used: np.ndarray
     offsets: np.ndarray
     itrs: np.ndarray
-    extra: dict = field(default_factory=dict)
 
     @property
     def n_stations(self) -> int:
         return len(self.station_ids)
 
     def with_used(self, used: np.ndarray) -> Rays:
+        """A copy with another ``used`` mask."""
         return replace(self, used=np.asarray(used, dtype=bool).copy())
+
+    def with_directions(self, u: np.ndarray) -> Rays:
+        """A copy with other lines of sight ``u`` (N, 3), e.g. perturbed for a Monte Carlo run
+        (normalised; tangent bases recomputed)."""
+        u = np.ascontiguousarray(u, dtype=float)
+        u = u / np.linalg.norm(u, axis=1, keepdims=True)
+        e1, e2 = kernels.tangent_basis(u)
+        return replace(self, u=u, e1=e1, e2=e2)
 
     def per_station(self, arr, used_only: bool = True) -> list[np.ndarray]:
         """Split a row array into one array per station (only used rows by default)."""
