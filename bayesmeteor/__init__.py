@@ -29,3 +29,13 @@ from .io import read_event, write_event, write_gfe  # noqa: E402
 
 __all__ += ["Conventions", "Event", "Station", "frames", "read_event", "write_event",
             "write_gfe"]
+
+from . import simulate  # noqa: E402
+from .orbit import Orbit, compute_orbit, compute_orbits  # noqa: E402
+from .simulate.api import SimulationOptions, iter_simulate, simulate_one  # noqa: E402
+from .simulate.showers import FireballCase, Shower, get_shower  # noqa: E402
+from .simulate.systems import StationSpec, System, get_system  # noqa: E402
+
+__all__ += ["FireballCase", "Orbit", "Shower", "SimulationOptions", "StationSpec", "System",
+            "compute_orbit", "compute_orbits", "get_shower", "get_system", "iter_simulate",
+            "simulate", "simulate_one"]

@@ -81,6 +81,10 @@ def build_parser() -> argparse.ArgumentParser:
                    help="output format (default: json if OUTPUT ends in .json, else gfe)")
     _add_reading_options(p)
     p.set_defaults(func=cmd_convert)
+
+    from .simulate.cli import add_parser as add_simulate_parser
+
+    add_simulate_parser(sub)
     return parser
 
 
