@@ -13,8 +13,10 @@ Conventions
 * The **line** is ``P0 + tau R`` with ``R`` the unit vector *towards the radiant*: the meteor
   moves along ``-R``, so ``tau`` decreases with time and ``-tau`` is the length along the track.
 * **Gravity**: the modelled meteor point of ray ``k`` lies on the line shifted by the drop
-  ``dh(t_k)`` along the local downward radial ``-r_hat`` (``r_hat = X / |X|`` at the point),
-  i.e. ``X_k = P0 - L_k R - dh(t_k) r_hat(X_k)``; ``t`` is measured from the time at which the
+  ``dh_k`` along the cross-track part of the local downward radial ``-r_hat``
+  (``r_hat = X / |X|`` at the point), i.e. ``X_k = P0 - L_k R - dh_k r_hat_perp(X_k)``
+  (:func:`bent_points`, drops given per ray, so any drop model can be used);
+  :func:`gravity_drop` gives the closed forms, with ``t`` measured from the time at which the
   line is tangent to the path (the earliest observed point), where the drop is zero.
 * **Angular residuals** are the model direction (station -> model point) minus the measured
   one, as two signed components in a tangent basis ``(e1, e2)`` of each measured ``u``. The
@@ -35,10 +37,12 @@ __all__ = [
     "site_positions",
     "closest_points",
     "gravity_drop",
+    "bent_points",
     "model_points",
     "tangent_basis",
     "angular_residuals",
     "ray_angles",
+    "bent_residuals",
     "line_residuals",
 ]
 
@@ -143,35 +147,45 @@ def gravity_drop(t, gm, r0, vz):
 
 
 @njit(cache=True)
-def model_points(S, u, t, P0, R, gm, r0, vz, factor):
-    """Closest points of rays (n, 3) to the line ``P0 + tau R`` bent by gravity.
+def bent_points(S, u, dh, P0, R):
+    """Closest points of rays (n, 3) to the line ``P0 + tau R`` bent down by the drops
+    ``dh`` (n,), m (positive downwards, any model: :func:`gravity_drop` or a precomputed one).
 
-    For each ray the drop ``D_k = factor * dh(t_k) * r_hat`` (:func:`gravity_drop`) is taken
-    along the local radial ``r_hat`` of the meteor point and the closest points are computed
-    against the shifted line ``P0 - D_k + tau R`` (WMPL's current code re-projects the same
-    way). ``r_hat`` is evaluated at the shifted point itself (two passes; the second changes it
-    by centimetres), so a ray that passes exactly through ``P0 - L R - dh r_hat`` gets a zero
-    residual. ``factor = 0`` gives the straight line (no drop).
+    Each ray's model point lies on the line shifted by the cross-track part of the drop,
+    ``D_k = dh_k (r_hat - (r_hat . R_hat) R_hat)``, with ``r_hat`` the local radial of the
+    undropped point of the same length (two passes; the second changes it by centimetres); the
+    closest points are computed against the shifted line ``P0 - D_k + tau R``. A ray through
+    ``P0 - L R - D`` then has a zero residual.
+
+    Only the cross-track part is applied (a difference from WMPL, which shifts by the whole
+    ``dh r_hat``): the along-track part would move the same line along itself, so residuals are
+    identical, but with it ``-tau`` would be ``L - dh cos z`` instead of the along-track
+    coordinate of the model point. Here ``-tau`` *is* the length travelled, including gravity's
+    along-track pull (real motion, part of L(t), as in an ablation model and the simulator).
 
     Returns ``(s, tau, ray_points, line_points, drop)``: as :func:`closest_points`, with ``tau``
-    measured along each shifted line from ``P0 - D_k`` (so ``-tau`` is the length L(t_k) of the
-    model), ``line_points`` the bent-model points, and ``drop`` (n, 3) the vectors ``D_k``.
+    measured along each shifted line from ``P0 - D_k`` (``-tau`` = length from ``P0``),
+    ``line_points`` the bent-model points, and ``drop`` (n, 3) the vectors ``D_k``.
     """
     s, tau, ray_pts, line_pts = closest_points(S, u, P0, R)
     n = S.shape[0]
     drop = np.zeros((n, 3))
-    if factor == 0.0:
-        return s, tau, ray_pts, line_pts, drop
-    dh = gravity_drop(t, gm, r0, vz)
     one = np.empty((1, 3))
     uk = np.empty((1, 3))
     P = np.empty(3)
+    rn2 = math.sqrt(R[0] * R[0] + R[1] * R[1] + R[2] * R[2])
+    q0, q1, q2 = R[0] / rn2, R[1] / rn2, R[2] / rn2
     for k in range(n):
+        if dh[k] == 0.0:
+            continue
         x0, x1, x2 = line_pts[k, 0], line_pts[k, 1], line_pts[k, 2]
         for _ in range(2):
             rn = math.sqrt(x0 * x0 + x1 * x1 + x2 * x2)
-            h = factor * dh[k] / rn
-            drop[k, 0], drop[k, 1], drop[k, 2] = h * x0, h * x1, h * x2
+            h = dh[k] / rn
+            c = x0 * q0 + x1 * q1 + x2 * q2           # r . R_hat (times |x|)
+            drop[k, 0] = h * (x0 - c * q0)
+            drop[k, 1] = h * (x1 - c * q1)
+            drop[k, 2] = h * (x2 - c * q2)
             for i in range(3):
                 P[i] = P0[i] - drop[k, i]
                 one[0, i] = S[k, i]
@@ -185,6 +199,20 @@ def model_points(S, u, t, P0, R, gm, r0, vz, factor):
             ray_pts[k, i] = rp[0, i]
             line_pts[k, i] = lp[0, i]
     return s, tau, ray_pts, line_pts, drop
+
+
+@njit(cache=True)
+def model_points(S, u, t, P0, R, gm, r0, vz, factor):
+    """:func:`bent_points` with the drop ``factor * gravity_drop(t, gm, r0, vz)``; ``t`` (n,)
+    in s from the tangent point. ``factor = 0`` gives the straight line."""
+    n = S.shape[0]
+    if factor == 0.0:
+        dh = np.zeros(n)
+    else:
+        dh = gravity_drop(t, gm, r0, vz)
+        for k in range(n):
+            dh[k] *= factor
+    return bent_points(S, u, dh, P0, R)
 
 
 @njit(cache=True)
@@ -264,10 +292,22 @@ def ray_angles(S, u, X):
 
 
 @njit(cache=True)
+def bent_residuals(S, u, e1, e2, dh, weight, P0, R):
+    """Weighted angular residuals (n, 2), rad, of rays against the line bent by the drops
+    ``dh`` (n,): the fused :func:`bent_points` + :func:`angular_residuals`, each row scaled by
+    ``weight[k]``. This is the LoS objective (sum of squares = weighted sum of squared
+    angles)."""
+    _, _, _, X, _ = bent_points(S, u, dh, P0, R)
+    res = angular_residuals(S, u, e1, e2, X)
+    for k in range(S.shape[0]):
+        res[k, 0] *= weight[k]
+        res[k, 1] *= weight[k]
+    return res
+
+
+@njit(cache=True)
 def line_residuals(S, u, e1, e2, t, weight, P0, R, gm, r0, vz, factor):
-    """Weighted angular residuals (n, 2), rad, of rays against the (gravity-bent) line: the
-    fused :func:`model_points` + :func:`angular_residuals`, each row scaled by ``weight[k]``.
-    This is the LoS objective (sum of squares = weighted sum of squared angles)."""
+    """:func:`bent_residuals` with the drop ``factor * gravity_drop(t, gm, r0, vz)``."""
     _, _, _, X, _ = model_points(S, u, t, P0, R, gm, r0, vz, factor)
     res = angular_residuals(S, u, e1, e2, X)
     for k in range(S.shape[0]):

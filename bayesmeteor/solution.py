@@ -179,6 +179,9 @@ class Solution:
         Why there is no orbit (no escape speed, orbit module unavailable, not asked).
     uncertainty : dict or None
         Method-specific uncertainties (e.g. Monte Carlo spreads), JSON-serialisable.
+    offsets_unconstrained : dict station -> bool
+        Estimated offsets of stations whose lengths overlap no other station's (placed only by
+        the extrapolated length curve; see :class:`~bayesmeteor.solvers.timing.TimingResult`).
     extra : dict
         Anything else a method wants to keep (not serialised unless JSON-friendly).
     """
@@ -217,6 +220,7 @@ class Solution:
     orbit: Any = None
     orbit_error: str | None = None
     uncertainty: dict | None = None
+    offsets_unconstrained: dict = field(default_factory=dict)
     extra: dict = field(default_factory=dict)
 
     # -- convenience
@@ -244,6 +248,17 @@ class Solution:
     @property
     def any_offset_on_bound(self) -> bool:
         return any(self.offsets_on_bound.values())
+
+    @property
+    def timing_warnings(self) -> list[str]:
+        """Human-readable warnings about the clock offsets (empty when all is well)."""
+        out = [f"station {k!r}: offset {self.time_offsets_s[k]:+.3f} s ended on the search "
+               f"bound (max_toffset = {self.options.get('max_toffset')}); widen it"
+               for k, v in self.offsets_on_bound.items() if v]
+        out += [f"station {k!r}: its lengths overlap no other station's; the offset "
+                f"{self.time_offsets_s[k]:+.3f} s rests on the extrapolated length curve"
+                for k, v in self.offsets_unconstrained.items() if v]
+        return out
 
     def __repr__(self) -> str:
         return (f"Solution({self.method!r}, {self.event_name!r}: radiant RA {self.ra_app_deg:.4f} "
@@ -284,6 +299,8 @@ class Solution:
             "time_offsets_s": dict(self.time_offsets_s),
             "time_offsets_on_bound": dict(self.offsets_on_bound),
             "time_offsets_fixed": dict(self.offsets_fixed),
+            "time_offsets_unconstrained": dict(self.offsets_unconstrained),
+            "timing_warnings": self.timing_warnings,
             "reference_station": self.reference_station,
             "timing_rms_s": _num(self.timing_rms_s),
             "begin": _jsonable(self.begin),

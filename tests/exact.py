@@ -1,13 +1,19 @@
 """A small exact generator of synthetic meteor events, independent of the solver code.
 
 A meteor moves on a straight inertial (GCRS) line with constant or linearly decreasing speed,
-optionally bent by gravity with its own simple formula (a drop of 1/2 g0 T^2 along the local
-radial of the undropped point, g0 = GM / r0^2 at the first observed point, T from the first
-observed point), or with ``gravity="kepler"`` by integrating the two-body equation (straight
-inertial velocity at T = 0, then free fall in a point-mass field; used to check the physics
-of the solver's drop model). Each station records frames at its own rate over its own part of
-the flight, on a clock that is late by ``offset`` (recorded time = true time - offset, so the
-solver's correction to add is ``+offset``). Directions are written through
+optionally bent by gravity (T from the first observed point, where the line is tangent):
+
+* ``gravity=True``: the cross-track pull of a point-mass Earth integrated twice over the
+  straight-line motion, ``D'' = -GM X0_perp / |X0|^3`` (``solve_ivp``), the first-order
+  two-body bending (the along-track part of gravity is taken to be in the given L(T));
+* ``gravity="simple"``: ``1/2 g0 T^2`` (g0 = GM / r0^2) along the cross-track part of the
+  local radial of the undropped point (Paper I/II's formula);
+* ``gravity="kepler"``: the full two-body equation from the initial state (the along-track
+  pull then changes the speed too); checks the physics of the solver's drop model.
+
+Each station records frames at its own rate over its own part of the flight, on a clock that
+is late by ``offset`` (recorded time = true time - offset, so the solver's correction to add
+is ``+offset``). Directions are written through
 :func:`bayesmeteor.event.observed_directions`, so they follow the package's conventions
 (aberration etc.) exactly; optional noise is isotropic Gaussian per axis in a tangent basis.
 
@@ -66,7 +72,8 @@ def exact_event(*, stations=TRIANGLE, reference="2019-12-14T03:00:00",
         the first station's window must start at 0.
     fps : frame rate, scalar or one per station (Hz).
     offsets : per-station clock offsets (s) to inject, dict id -> s (missing = 0).
-    gravity : False, True (simple drop formula) or "kepler" (two-body integration).
+    gravity : False, True (first-order two-body bending), "simple" or "kepler" (module
+        docstring).
     directions : "radec" or "azalt" (the pair written to the stations).
     noise_arcsec : per-axis 1-sigma noise (needs ``rng``, a numpy Generator).
     """
@@ -98,9 +105,12 @@ def exact_event(*, stations=TRIANGLE, reference="2019-12-14T03:00:00",
     def position(T):
         T = np.asarray(T, dtype=float)
         straight = x0 + length(T)[:, None] * motion
+        if gravity == "simple":
+            up = _unit(straight)
+            up -= (up @ motion)[:, None] * motion
+            return straight - (0.5 * GM / r0**2 * T**2)[:, None] * up
         if gravity is True:
-            drop = 0.5 * GM / r0**2 * T**2
-            return straight - drop[:, None] * _unit(straight)
+            return straight + _bend(x0, motion, length, T)
         if gravity == "kepler":
             return _kepler(x0, speed * motion, T, decel * motion)
         return straight
@@ -128,6 +138,21 @@ def exact_event(*, stations=TRIANGLE, reference="2019-12-14T03:00:00",
                                                             for s in stations},
              "begin_gcrs_m": x0}
     return bm.Event(reference, st_objs, name=name, conventions=conv, truth=truth)
+
+
+def _bend(x0, motion, length, T):
+    """Cross-track gravity displacement D(T), D(0) = D'(0) = 0, D'' = -GM X0_perp/|X0|^3."""
+    def rhs(tt, y):
+        x = x0 + length(np.array([tt]))[0] * motion
+        a = -GM * x / np.linalg.norm(x) ** 3
+        return np.concatenate([y[3:], a - (a @ motion) * motion])
+
+    order = np.argsort(T)
+    sol = solve_ivp(rhs, (0.0, max(float(T.max()), 1e-9)), np.zeros(6), method="DOP853",
+                    t_eval=np.clip(T[order], 0, None), rtol=1e-12, atol=1e-9)
+    out = np.empty((len(T), 3))
+    out[order] = sol.y[:3].T
+    return out
 
 
 def _kepler(x0, v0, T, decel_vec):

@@ -82,7 +82,9 @@ def test_gravity_drop_forms():
 
 
 def test_model_points_zero_residual_on_bent_path(rng):
-    """Rays through P0 - L R - dh r_hat(point) have (numerically) zero residual."""
+    """Rays through P0 - L R - dh r_hat_perp have (numerically) zero residual and -tau = L;
+    with the whole radial drop (WMPL's form) the line is the same and -tau = L + dh cos z (to
+    millimetres: r_hat is then taken 100 m further along the track)."""
     gm = kernels.GM_EARTH
     P0 = 6.45e6 * _unit(np.array([0.3, -0.5, 0.8]))
     up = _unit(P0)
@@ -91,21 +93,32 @@ def test_model_points_zero_residual_on_bent_path(rng):
     L = 14e3 * t
     r0 = np.linalg.norm(P0)
     straight = P0 - L[:, None] * R
-    X = straight - (0.5 * gm / r0**2 * t**2)[:, None] * _unit(straight)
+    rh = _unit(straight)
+    dh = 0.5 * gm / r0**2 * t**2
     S = P0 - 80e3 * up + rng.normal(scale=3e4, size=(1, 3)) + np.zeros((40, 3))
-    u = _unit(X - S)
-    e1, e2 = kernels.tangent_basis(u)
-    s, tau, rp, lp, drop = kernels.model_points(S, u, t, P0, R, gm, r0, 0.0, 1.0)
-    assert np.max(np.linalg.norm(lp - X, axis=1)) < 1e-5          # m
-    assert np.max(np.abs(-tau - L)) < 1e-5                         # lengths recovered
-    res = kernels.angular_residuals(S, u, e1, e2, lp)
-    assert np.max(np.abs(res)) < 1e-12
+    for full in (False, True):
+        down = rh if full else rh - (rh @ R)[:, None] * R
+        X = straight - dh[:, None] * down
+        u = _unit(X - S)
+        e1, e2 = kernels.tangent_basis(u)
+        s, tau, rp, lp, drop = kernels.model_points(S, u, t, P0, R, gm, r0, 0.0, 1.0)
+        tol = 1e-2 if full else 1e-5                                # m
+        assert np.max(np.abs(drop @ R)) < 1e-9                     # cross-track only
+        assert np.max(np.linalg.norm(lp - rp, axis=1)) < tol       # rays meet the bent line
+        assert np.max(np.abs(kernels.angular_residuals(S, u, e1, e2, lp))) < tol / 1e4
+        expected = L + (dh * (rh @ R) if full else 0.0)
+        assert np.max(np.abs(-tau - expected)) < tol               # lengths
+        if not full:
+            assert np.max(np.linalg.norm(lp - X, axis=1)) < 1e-5
     # Without gravity the same rays miss the straight line by up to ~200 m.
     _, _, _, lp0, drop0 = kernels.model_points(S, u, t, P0, R, gm, r0, 0.0, 0.0)
     assert np.all(drop0 == 0) and np.max(np.linalg.norm(lp0 - X, axis=1)) > 100
     w = np.full(40, 2.0)
     lr = kernels.line_residuals(S, u, e1, e2, t, w, P0, R, gm, r0, 0.0, 0.0)
     assert np.allclose(lr, 2.0 * kernels.angular_residuals(S, u, e1, e2, lp0), atol=0)
+    br = kernels.bent_residuals(S, u, e1, e2, 0.7 * dh, w, P0, R)
+    assert np.allclose(br, kernels.line_residuals(S, u, e1, e2, t, w, P0, R, gm, r0, 0.0, 0.7),
+                       atol=1e-15)
 
 
 def test_tangent_basis_is_regular_everywhere(rng):

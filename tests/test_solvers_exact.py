@@ -201,25 +201,39 @@ def _zenith_shift_deg(sol, ev):
 
 def test_gravity_long_fireball():
     """6.5 s, 14 km/s, 30 deg entry: without gravity the radiant moves towards the zenith by
-    ~0.1 deg (Paper II: ~0.15); with it the fit is exact for the generator's drop formula and
-    micro-degree close to true two-body (Kepler) motion."""
+    ~0.1 deg (Paper II: ~0.15); with it the fit is exact for the generator's first-order
+    bending (default "integrated" model) and for 1/2 g t^2 ("simple" data, "constant" model),
+    and micro-degree close to full two-body (Kepler) motion, whose along-track pull
+    (g cos z ~ 4.9 m/s^2) is real motion: the sliding fit then measures the mean speed over
+    its segment, a few m/s above the initial one."""
     kw = dict(speed=14e3, duration=6.5, elevation_deg=30.0, mid=(43.5, -80.7, 62e3), fps=30.0,
               windows=[(0, 1), (0.02, 0.98), (0.01, 1.0)], offsets={"B": 0.2, "C": -0.4})
-    simple = exact_event(gravity=True, **kw)
-    kepler = exact_event(gravity="kepler", **kw)
-    rows = []
-    for name, ev in (("simple", simple), ("kepler", kepler)):
-        for opts in ({"gravity": False}, {}, {"gravity_model": "inverse_square"}):
-            sol = solve(ev, "los", **opts)
-            rows.append((name, opts, radiant_error_deg(sol, ev), _zenith_shift_deg(sol, ev),
-                         sol.v_init_m_s - 14e3))
-            print(f"{name:6s} {str(opts):36s} radiant error {rows[-1][2]:.3e} deg, towards "
-                  f"zenith {rows[-1][3]:+.3e} deg, dv {rows[-1][4]:+.3f} m/s")
-    off_simple, on_simple, _, off_kepler, on_kepler, _ = rows
-    for r in (off_simple, off_kepler):
-        assert 0.08 < r[3] < 0.25 and abs(r[2] - r[3]) < 0.01
-    assert on_simple[2] < 1e-7 and abs(on_simple[4]) < TOL_V
-    assert on_kepler[2] < 1e-4 and abs(on_kepler[4]) < 0.5
+    cases = [("first-order", True, {"gravity": False}), ("first-order", True, {}),
+             ("first-order", True, {"gravity_model": "constant"}),
+             ("simple", "simple", {"gravity_model": "constant"}),
+             ("kepler", "kepler", {"gravity": False}), ("kepler", "kepler", {}),
+             ("kepler", "kepler", {"gravity_model": "constant"}),
+             ("kepler", "kepler", {"gravity_model": "inverse_square"})]
+    events = {}
+    rows = {}
+    for name, gen, opts in cases:
+        ev = events.setdefault(name, exact_event(gravity=gen, **kw))
+        sol = solve(ev, "los", **opts)
+        key = (name, opts.get("gravity_model", "off" if opts.get("gravity") is False
+                              else "integrated"))
+        rows[key] = (radiant_error_deg(sol, ev), _zenith_shift_deg(sol, ev),
+                     sol.v_init_m_s - 14e3)
+        print(f"{name:11s} data, model {key[1]:14s}: radiant error {rows[key][0]:.3e} deg, "
+              f"towards zenith {rows[key][1]:+.3e} deg, dv {rows[key][2]:+.3f} m/s")
+    for name in ("first-order", "kepler"):
+        err, zen, _ = rows[(name, "off")]
+        assert 0.08 < zen < 0.25 and abs(err - zen) < 0.01
+    assert rows[("first-order", "integrated")][0] < 1e-7
+    assert abs(rows[("first-order", "integrated")][2]) < TOL_V
+    assert rows[("simple", "constant")][0] < 1e-7 and abs(rows[("simple", "constant")][2]) < TOL_V
+    assert rows[("first-order", "constant")][0] < 1e-5      # same to O(t^3) at constant speed
+    assert rows[("kepler", "integrated")][0] < 1e-5 and 0 < rows[("kepler", "integrated")][2] < 10
+    assert rows[("kepler", "inverse_square")][0] > 1e-4      # double-counts the t^3 term
 
 
 def test_outlier_rejected_and_weights(events):

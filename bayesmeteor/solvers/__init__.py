@@ -25,14 +25,17 @@ Options common to the classical pipeline (unknown names raise ValidationError):
 option                 default    meaning
 =====================  =========  ===========================================================
 max_toffset            1.0        bound (s) of estimated clock offsets; ones ending on it are
-                                  flagged (``Solution.offsets_on_bound``): widen it to search
+                                  flagged (``Solution.offsets_on_bound``, ``timing_warnings``):
+                                  widen it to search further
 fixed_offsets          None       ``{"ID": s}`` offsets held fixed
 reference_station      None       station fixed at 0 s (default: the one with most points)
 estimate_timing        True       False: no offsets estimated (fixed ones or 0)
-timing_degree          3          degree of the shared length polynomial of the timing fit
+timing_degree          auto       degree of the shared length polynomial of the timing fit
+                                  (int, or "auto": BIC over 1..7)
 gravity                True       gravity drop in the LoS model
 gravity_factor         1.0        scale of the drop (0..2; < 1 mimics lift)
-gravity_model          constant   "constant" (1/2 g0 t^2) or "inverse_square" (with v_z)
+gravity_model          integrated "integrated" (two-body drop over the fitted L(t)),
+                                  "constant" (1/2 g0 t^2, Paper I/II) or "inverse_square"
 reject_outliers        True       mean + 3 RMS angular rejection per station, >= 4 kept,
                                   one extra pass
 outlier_sigma          3.0        the 3 of the rule above

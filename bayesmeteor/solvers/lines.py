@@ -11,7 +11,7 @@ nearest the centre of the observations, and the fit is repeated once from its ow
 that the reported covariance is that of small angles about the fitted direction.
 
 Objective: the weighted sum of squared angular residuals (two signed components per ray,
-:func:`bayesmeteor.kernels.line_residuals`, including the gravity drop when on), minimised by
+:func:`bayesmeteor.kernels.bent_residuals`, including the gravity drop when on), minimised by
 Levenberg-Marquardt (``scipy.optimize.least_squares``, MINPACK) with a central-difference
 Jacobian of the numba residual kernel. ``loss="l1"`` gives WMPL's objective, the weighted sum of
 (unsquared) angles, smoothed as ``sum W_k f^2 rho(gamma_k^2 / f^2)`` with the soft-L1
@@ -170,14 +170,13 @@ class _Data:
         self.u = np.ascontiguousarray(rays.u[idx])
         self.e1 = np.ascontiguousarray(rays.e1[idx])
         self.e2 = np.ascontiguousarray(rays.e2[idx])
-        self.gargs = gravity.args(rays.t[idx])
+        self.dh = np.ascontiguousarray(gravity.drop(rays.t[idx]))
         self.w = np.ascontiguousarray(w, dtype=float)
 
 
 def _raw_residuals(data: _Data, line: Line) -> np.ndarray:
-    t_rel, gm, r0, vz, f = data.gargs
-    return kernels.line_residuals(data.S, data.u, data.e1, data.e2, t_rel, np.ones(len(t_rel)),
-                                  line.point, line.radiant, gm, r0, vz, f)
+    return kernels.bent_residuals(data.S, data.u, data.e1, data.e2, data.dh,
+                                  np.ones(len(data.dh)), line.point, line.radiant)
 
 
 def _offset(a: Line, b: Line) -> float:
@@ -195,7 +194,7 @@ def _solve(data: _Data, seed: Line, extra_w, max_nfev):
     tau_mid = np.nanmedian(tau)
     A = seed.point + (tau_mid if np.isfinite(tau_mid) else 0.0) * R0
     w = np.ascontiguousarray(data.w * extra_w)
-    t_rel, gm, r0, vz, f = data.gargs
+    n = len(data.dh)
 
     def unpack(p):
         R = R0 + p[0] * a + p[1] * b
@@ -203,11 +202,11 @@ def _solve(data: _Data, seed: Line, extra_w, max_nfev):
 
     def fun(p):
         P, R = unpack(p)
-        return kernels.line_residuals(data.S, data.u, data.e1, data.e2, t_rel, w, P, R,
-                                      gm, r0, vz, f).ravel()
+        return kernels.bent_residuals(data.S, data.u, data.e1, data.e2, data.dh, w, P,
+                                      R).ravel()
 
     def jac(p):
-        J = np.empty((2 * len(t_rel), 4))
+        J = np.empty((2 * n, 4))
         for i in range(4):
             dp = np.zeros(4)
             dp[i] = _STEPS[i]

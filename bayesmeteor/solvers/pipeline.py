@@ -37,7 +37,7 @@ from ..solution import Solution, StationResult
 from . import register
 from .lines import LineFit, fit_line, ray_weights
 from .planes import PlanesResult, intersecting_planes
-from .rays import OFF, Gravity, Line, Rays, build_rays, project
+from .rays import GRAVITY_MODELS, OFF, Gravity, Line, Rays, build_rays, project
 from .timing import TimingResult, estimate_offsets
 from .velocity import average_velocity, fhav, initial_slope_guess, sliding_fit
 
@@ -51,10 +51,10 @@ DEFAULTS = {
     "fixed_offsets": None,       # {station id: s} held fixed
     "reference_station": None,   # id fixed at 0 s (default: the station with most points)
     "estimate_timing": True,     # False: offsets = fixed ones (else 0)
-    "timing_degree": 3,          # degree of the shared length polynomial
+    "timing_degree": "auto",     # degree of the shared length polynomial (or BIC "auto")
     "gravity": True,             # gravity drop in the LoS model
     "gravity_factor": 1.0,       # scales the drop (1 = free fall)
-    "gravity_model": "constant",  # "constant": 1/2 g0 t^2; "inverse_square": with v_z
+    "gravity_model": "integrated",  # or "constant" (1/2 g0 t^2), "inverse_square" (v_z)
     "reject_outliers": True,     # 3-sigma point rejection, one extra pass
     "outlier_sigma": 3.0,
     "loss": "l2",                # "l2" (least squares) or "l1" (sum of angles, soft-L1)
@@ -78,9 +78,9 @@ def resolve_options(options: dict, extra_defaults: dict | None = None) -> dict:
         raise ValidationError(f"unknown solver option(s) {', '.join(map(repr, bad))}; known: "
                               f"{', '.join(sorted(allowed))}")
     allowed.update(options)
-    if allowed["gravity_model"] not in ("constant", "inverse_square"):
+    if allowed["gravity_model"] not in GRAVITY_MODELS:
         raise ValidationError(f"option 'gravity_model' = {allowed['gravity_model']!r} must be "
-                              "'constant' or 'inverse_square'")
+                              f"one of {', '.join(map(repr, GRAVITY_MODELS))}")
     if not 0.0 <= float(allowed["gravity_factor"]) <= 2.0:
         raise ValidationError(f"option 'gravity_factor' = {allowed['gravity_factor']!r} must "
                               "be in [0, 2]")
@@ -125,10 +125,12 @@ class Context:
 # --------------------------------------------------------------------------- steps
 
 
-def make_gravity(ctx: Context, rays: Rays, line: Line, v_init: float | None = None) -> Gravity:
-    """Gravity parameters for the current rays and line: tangent time ``t0`` = earliest used
-    corrected time, ``r0`` = geocentric distance of that point on the line, ``vz`` from
-    ``v_init`` for the ``inverse_square`` model (0 otherwise)."""
+def make_gravity(ctx: Context, rays: Rays, line: Line, v_init: float | None = None,
+                 timing: TimingResult | None = None) -> Gravity:
+    """Gravity for the current rays and line (:class:`~.rays.Gravity`): tangent time ``t0`` =
+    earliest used corrected time, ``r0`` = geocentric distance of that point on the line, the
+    length model of ``timing`` for the ``integrated`` model, ``vz`` from ``v_init`` for the
+    ``inverse_square`` one."""
     opts = ctx.opts
     factor = float(opts["gravity_factor"]) if opts["gravity"] else 0.0
     if factor == 0.0:
@@ -141,7 +143,12 @@ def make_gravity(ctx: Context, rays: Rays, line: Line, v_init: float | None = No
     vz = 0.0
     if opts["gravity_model"] == "inverse_square" and v_init:
         vz = -float(v_init) * float(np.dot(line.radiant, lp[0] / r0))
-    return Gravity(t0=float(rays.t[k]), r0=r0, vz=vz, factor=factor)
+    length = None
+    if timing is not None:
+        length = (timing.coefficients, timing.centre, timing.half_span)
+    return Gravity(t0=float(rays.t[k]), r0=r0, vz=vz, factor=factor,
+                   model=opts["gravity_model"], point=lp[0].copy(), radiant=line.radiant,
+                   length=length)
 
 
 def lengths(rays: Rays, proj) -> tuple[np.ndarray, int]:
@@ -194,8 +201,7 @@ def _lengths_fn(ctx: Context, rays: Rays, line: Line, grav: Gravity):
         S = kernels.site_positions(itrs, t, c2i, pom, era0, rate)
         if los_itrs is not None:
             u = kernels.site_positions(los_itrs, t, c2i, pom, era0, rate)
-        t_rel, gm, r0, vz, f = grav.args(t)
-        return -kernels.model_points(S, u, t_rel, line.point, line.radiant, gm, r0, vz, f)[1]
+        return -kernels.bent_points(S, u, grav.drop(t), line.point, line.radiant)[1]
 
     return fn
 
@@ -205,10 +211,13 @@ def timing_step(ctx: Context, rays: Rays, line: Line, grav: Gravity, grid: bool)
     offset, see :func:`_lengths_fn`); ``grid`` brackets them first. Its ``rms_s`` is this
     project's smooth counterpart of WMPL's timing cost (usable e.g. to rank Monte Carlo runs)."""
     opts = ctx.opts
+    fixed = ctx.fixed
+    if not opts["estimate_timing"]:       # only the shared length curve is fitted
+        fixed = {j: float(rays.offsets[j]) for j in range(rays.n_stations)}
     return estimate_offsets(rays.per_station(rays.t_raw), [None] * rays.n_stations,
-                            reference=ctx.ref, fixed=ctx.fixed,
+                            reference=ctx.ref, fixed=fixed,
                             max_toffset=float(opts["max_toffset"]),
-                            degree=int(opts["timing_degree"]), initial=rays.offsets,
+                            degree=opts["timing_degree"], initial=rays.offsets,
                             grid=grid, names=rays.station_ids,
                             lengths_fn=_lengths_fn(ctx, rays, line, grav))
 
@@ -225,16 +234,14 @@ def converge(ctx: Context, rays: Rays, line: Line, solve_line, gravity_on: bool,
     settle. Returns (rays, line, info, gravity, timing, passes, converged)."""
     timing, info, it, converged = None, None, 0, False
     for it in range(1, int(ctx.opts["max_passes"]) + 1):
-        d_off = 0.0
-        if ctx.opts["estimate_timing"]:
-            timing = timing_step(ctx, rays, line, grav, grid=grid and it == 1)
-            d_off = float(np.max(np.abs(timing.offsets - rays.offsets)))
-            if d_off > 0:
-                rays = build_rays(ctx.event, timing.offsets, used=rays.used)
+        timing = timing_step(ctx, rays, line, grav, grid=grid and it == 1)
+        d_off = float(np.max(np.abs(timing.offsets - rays.offsets)))
+        if d_off > 0:
+            rays = build_rays(ctx.event, timing.offsets, used=rays.used)
         v = None
         if ctx.opts["gravity_model"] == "inverse_square":
             v = _fhav_speed(rays, project(rays, line, grav))
-        grav_new = make_gravity(ctx, rays, line, v) if gravity_on else OFF
+        grav_new = make_gravity(ctx, rays, line, v, timing) if gravity_on else OFF
         new, info = solve_line(rays, line, grav_new)
         d_ang = float(np.linalg.norm(new.radiant - line.radiant))
         d = new.point - line.point
@@ -422,10 +429,12 @@ def build_solution(ctx: Context, method: str, velocity: str, rays: Rays, line: L
         convergence_angle_deg=float(ip.convergence_deg.max()),
         convergence_angles_deg=ip.convergence_deg.copy(), ip_radiant_gcrs=ip.radiant.copy(),
         radiant_covariance=rcov, optimizer=optimizer,
-        gravity={"on": grav.on, "factor": grav.factor, "model": opts["gravity_model"],
+        gravity={"on": grav.on, "factor": grav.factor, "model": grav.model if grav.on else None,
                  "t0_s": grav.t0 if grav.on else None, "r0_m": grav.r0 if grav.on else None,
                  "vz_m_s": grav.vz if grav.on else None},
         n_rejected=n_rejected, options=dict(opts),
+        offsets_unconstrained={s.id: bool(timing.unconstrained[j]) if timing is not None
+                               else False for j, s in enumerate(stations)},
         extra={"sliding_fit": slide, "timing": timing, "line": line})
     if opts["orbit"]:
         _attach_orbit(sol)

@@ -156,9 +156,8 @@ def intersecting_planes(rays: Rays, gravity: Gravity = OFF, *, min_convergence_d
         line = new
         # Re-express each ray from its station's reference position (parallax correction).
         for j in range(m):
-            t_rel, gm, r0, vz, f = gravity.args(T[j])
-            s, _, _, _, drop = kernels.model_points(S[j], U[j], t_rel, line.point,
-                                                    line.radiant, gm, r0, vz, f)
+            s, _, _, _, drop = kernels.bent_points(S[j], U[j], gravity.drop(T[j]), line.point,
+                                                   line.radiant)
             x = S[j] + s[:, None] * U[j] + drop - ref[j]
             dirs[j] = x / np.linalg.norm(x, axis=1, keepdims=True)
     return PlanesResult(line=line, radiant=line.radiant, normals=normals, ref_points=ref,

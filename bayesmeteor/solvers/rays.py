@@ -13,11 +13,12 @@ from __future__ import annotations
 from dataclasses import dataclass, replace
 
 import numpy as np
+from numpy.polynomial import chebyshev
 
 from .. import kernels
 from ..errors import ValidationError
 
-__all__ = ["Line", "Gravity", "Rays", "build_rays", "project"]
+__all__ = ["Line", "Gravity", "GRAVITY_MODELS", "Rays", "build_rays", "project"]
 
 
 @dataclass(frozen=True)
@@ -43,29 +44,71 @@ class Line:
         return Line(self.point + tau * self.radiant, self.radiant)
 
 
-@dataclass(frozen=True)
+_GL_X, _GL_W = np.polynomial.legendre.leggauss(16)
+GRAVITY_MODELS = ("integrated", "constant", "inverse_square")
+
+
+@dataclass(frozen=True, eq=False)
 class Gravity:
-    """Parameters of the gravity drop of :func:`bayesmeteor.kernels.gravity_drop`.
+    """The gravity drop ``dh(t)`` of the bent-line model (:func:`bayesmeteor.kernels.bent_points`).
 
     ``t0`` (s, corrected clock) is the time at which the line is tangent to the path (the drop
-    is zero there), ``r0`` (m) the geocentric distance of that point, ``vz`` (m/s) the vertical
-    speed (0 selects the default 1/2 g0 t^2 form), ``factor`` scales the drop (0 = no gravity,
-    1 = free fall; values in between mimic lift, as WMPL's ``gravity_factor``)."""
+    is zero there), ``r0`` (m) the geocentric distance of that point, ``factor`` scales the drop
+    (0 = no gravity, 1 = free fall; values in between mimic lift, as WMPL's
+    ``gravity_factor``). Models (``model``):
+
+    * ``"integrated"`` (default when a length model is known): the first-order two-body drop
+      for the actual along-track motion, ``dh(t) = GM rho(t) int_t0^t (t - t') rho(t')^-3 dt'``
+      with ``rho(t) = |point - (L(t) - L(t0)) radiant|`` the geocentric distance of the
+      undropped point; applied along the local radial it reproduces the cross-track pull
+      ``-GM P_perp / rho^3`` integrated twice over the real (decelerating) path. ``length`` =
+      ``(coefficients, centre, half_span)`` of the Chebyshev length model from the timing fit,
+      ``point``/``radiant`` the tangent point and direction (16-point Gauss-Legendre).
+    * ``"constant"``: ``1/2 g0 t^2``, ``g0 = GM / r0^2`` (Paper I/II, WMPL). Identical to the
+      integrated form to third order in t for constant speed; for a strongly decelerating
+      6.5 s fireball they differ by ~0.2 m (1e-4 deg).
+    * ``"inverse_square"``: the drop along a fixed vertical in a 1/r^2 field with vertical speed
+      ``vz`` (:func:`bayesmeteor.kernels.gravity_drop`; double-counts the t^3 term when applied
+      along the local radial: offered for comparison only).
+    """
 
     t0: float = 0.0
     r0: float = 6.371e6
     vz: float = 0.0
     factor: float = 0.0
     gm: float = kernels.GM_EARTH
+    model: str = "constant"
+    point: np.ndarray | None = None
+    radiant: np.ndarray | None = None
+    length: tuple | None = None
 
     @property
     def on(self) -> bool:
         return self.factor != 0.0
 
-    def args(self, t: np.ndarray) -> tuple:
-        """Kernel arguments ``(t_rel, gm, r0, vz, factor)`` for corrected times ``t``."""
-        return (np.ascontiguousarray(t - self.t0), float(self.gm), float(self.r0),
-                float(self.vz), float(self.factor))
+    def drop(self, t) -> np.ndarray:
+        """Drop magnitudes (m) at corrected times ``t`` (n,), scaled by ``factor``."""
+        t = np.ascontiguousarray(t, dtype=float)
+        if self.factor == 0.0:
+            return np.zeros(t.shape)
+        if self.model == "integrated" and self.length is not None:
+            return self.factor * self._integrated(t)
+        vz = self.vz if self.model == "inverse_square" else 0.0
+        return self.factor * kernels.gravity_drop(t - self.t0, self.gm, self.r0, vz)
+
+    def _integrated(self, t: np.ndarray) -> np.ndarray:
+        coef, centre, half = self.length
+        L0 = chebyshev.chebval((self.t0 - centre) / half, coef)
+
+        def rho(tt):
+            L = chebyshev.chebval((tt - centre) / half, coef) - L0
+            x = self.point - L[..., None] * self.radiant
+            return np.sqrt(np.sum(x * x, axis=-1))
+
+        tau = t - self.t0
+        nodes = self.t0 + 0.5 * tau[:, None] * (_GL_X[None, :] + 1.0)     # (n, 16)
+        integral = 0.5 * tau * np.sum(_GL_W * (t[:, None] - nodes) / rho(nodes) ** 3, axis=1)
+        return self.gm * rho(t) * integral
 
 
 OFF = Gravity()
@@ -191,7 +234,7 @@ def build_rays(event, offsets=None, used=None) -> Rays:
 @dataclass(frozen=True, eq=False)
 class Projection:
     """Rays projected onto a (gravity-bent) line, all rows (see
-    :func:`bayesmeteor.kernels.model_points`): ray parameter ``s`` (range, m), line parameter
+    :func:`bayesmeteor.kernels.bent_points`): ray parameter ``s`` (range, m), line parameter
     ``tau`` (m, ``-tau`` is the model length), observed points on the rays, model points, drop
     vectors, angular residual components (N, 2) rad in the rays' tangent bases."""
 
@@ -210,8 +253,7 @@ class Projection:
 
 def project(rays: Rays, line: Line, gravity: Gravity = OFF) -> Projection:
     """Project every ray (used or not) onto ``line`` with ``gravity``."""
-    t_rel, gm, r0, vz, factor = gravity.args(rays.t)
-    s, tau, rp, lp, drop = kernels.model_points(rays.S, rays.u, t_rel, line.point,
-                                                line.radiant, gm, r0, vz, factor)
+    s, tau, rp, lp, drop = kernels.bent_points(rays.S, rays.u, gravity.drop(rays.t),
+                                               line.point, line.radiant)
     res = kernels.angular_residuals(rays.S, rays.u, rays.e1, rays.e2, lp)
     return Projection(s, tau, rp, lp, drop, res)

@@ -49,6 +49,10 @@ class TimingResult:
         Offsets that were estimated.
     on_bound : ndarray (M,) bool
         Estimated offsets that ended on the ``max_toffset`` bound.
+    unconstrained : ndarray (M,) bool
+        Estimated offsets of stations whose lengths do not overlap any other station's: only
+        the extrapolated shape of the shared curve places them (WMPL cannot place them at
+        all); treat with suspicion.
     rms_m : float
         Weighted-fit RMS of the length residuals (m).
     rms_s : float
@@ -65,6 +69,7 @@ class TimingResult:
     offsets: np.ndarray
     free: np.ndarray
     on_bound: np.ndarray
+    unconstrained: np.ndarray
     rms_m: float
     rms_s: float
     station_rms_m: np.ndarray
@@ -84,7 +89,7 @@ class _Problem:
         hi = max(t.max() for t in self.t if t.size) + max_toffset
         # Fixed scaling (independent of the offsets) keeps the cost smooth in them.
         self.centre, self.half = 0.5 * (lo + hi), max(0.5 * (hi - lo), 1e-6)
-        self.degree = degree
+        self.degree = 3 if degree == "auto" else int(degree)
         self.w = np.ones(len(self.t))
         self._last = {}
 
@@ -109,12 +114,14 @@ class _Problem:
 
 
 def estimate_offsets(t_list, d_list, *, reference: int, fixed: dict | None = None,
-                     max_toffset: float = 1.0, degree: int = 3, initial=None,
+                     max_toffset: float = 1.0, degree="auto", initial=None,
                      grid: bool = True, names=None, lengths_fn=None) -> TimingResult:
     """Clock offsets of stations with times ``t_list[j]`` (own clock, s) and lengths
     ``d_list[j]`` (m, increasing along the flight).
 
-    ``reference`` is fixed at 0 unless ``fixed`` (index -> s) says otherwise; ``fixed`` holds
+    ``degree`` is the polynomial degree of the shared curve or "auto" (BIC over 1..7; the grid
+    search uses 3). ``reference`` is fixed at 0 unless ``fixed`` (index -> s) says otherwise;
+    ``fixed`` holds
     the user-fixed offsets; the rest are free within ``+-max_toffset``. ``initial`` (M,) starts
     the refinement (and skips the grid when ``grid`` is False). ``lengths_fn(j, dt)``, if
     given, returns station ``j``'s lengths for a trial offset ``dt`` (replacing ``d_list[j]``):
@@ -161,7 +168,12 @@ def estimate_offsets(t_list, d_list, *, reference: int, fixed: dict | None = Non
         rms = _station_rms(r, prob, live, m)
         floor = max(1e-3, 1e-3 * np.nanmax(rms[live]))
         prob.w = 1.0 / np.maximum(np.nan_to_num(rms, nan=floor), floor)
-        offsets = _refine(prob, offsets, free_idx, live, max_toffset)
+        for _ in range(2 if degree == "auto" else 1):
+            if degree == "auto":
+                prob.degree = _select_degree(prob, offsets, live, free_idx.size)
+            offsets = _refine(prob, offsets, free_idx, live, max_toffset)
+    elif degree == "auto":
+        prob.degree = _select_degree(prob, offsets, live, 0)
 
     _, coef, deg = prob.fit(offsets, live)
     raw = np.concatenate([prob.lengths(j, offsets[j]) - chebyshev.chebval(
@@ -170,10 +182,35 @@ def estimate_offsets(t_list, d_list, *, reference: int, fixed: dict | None = Non
     speed = abs(chebyshev.chebval(0.0, chebyshev.chebder(coef))) / prob.half
     rms_m = float(np.sqrt(np.mean(raw ** 2)))
     on_bound = free & (np.abs(offsets) >= max_toffset * (1 - 1e-6))
-    return TimingResult(offsets=offsets, free=free, on_bound=on_bound, rms_m=rms_m,
+    spans = {j: (prob.lengths(j, offsets[j]).min(), prob.lengths(j, offsets[j]).max())
+             for j in live}
+    unconstrained = np.array([bool(free[j]) and len(live) > 1 and not any(
+        spans[i][0] <= spans[j][1] and spans[j][0] <= spans[i][1] for i in live if i != j)
+        for j in range(m)])
+    return TimingResult(offsets=offsets, free=free, on_bound=on_bound,
+                        unconstrained=unconstrained, rms_m=rms_m,
                         rms_s=rms_m / speed if speed > 0 else np.nan, station_rms_m=st_rms,
                         degree=deg, coefficients=coef, centre=prob.centre,
                         half_span=prob.half, success=True)
+
+
+def _select_degree(prob, offsets, live, n_free, max_degree=7) -> int:
+    """Degree of the shared curve minimising BIC = n ln(RSS/n) + k ln n (RSS floored at
+    (1 nm)^2 per point so that noise-free data pick the lowest exact degree)."""
+    n = sum(prob.t[j].size for j in live)
+    best, best_bic = 1, np.inf
+    keep = prob.degree
+    for d in range(1, max_degree + 1):
+        if d + 1 + n_free >= n:
+            break
+        prob.degree = d
+        r, _, _ = prob.fit(offsets, live)
+        rss = max(float(r @ r), 1e-18 * n)
+        bic = n * np.log(rss / n) + (d + 1 + n_free) * np.log(n)
+        if bic < best_bic - 1e-9:
+            best, best_bic = d, bic
+    prob.degree = keep
+    return best
 
 
 def _station_rms(r, prob, live, m, weighted=True):
