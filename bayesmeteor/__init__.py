@@ -39,3 +39,8 @@ from .simulate.systems import StationSpec, System, get_system  # noqa: E402
 __all__ += ["FireballCase", "Orbit", "Shower", "SimulationOptions", "StationSpec", "System",
             "compute_orbit", "compute_orbits", "get_shower", "get_system", "iter_simulate",
             "simulate", "simulate_one"]
+
+from .solution import Solution, StationResult  # noqa: E402
+from .solvers import available_methods, solve  # noqa: E402
+
+__all__ += ["Solution", "StationResult", "available_methods", "solve"]
