@@ -132,6 +132,9 @@ def test_solvers_recover_noise_free_radiant():
         sol = solvers.solve(ev, "los", max_toffset=2.0, reference_station=ref)
         err = math.degrees(frames.angle_between(sol.radiant_gcrs, _unit(tr["radiant_apparent"])))
         assert err < 1e-3, (system, shower, err)
+        # truth offsets use the Solution's definition (corrections onto station 0's clock)
+        dt = max(abs(sol.time_offsets_s[k] - v) for k, v in tr["time_offsets_s"].items())
+        assert dt < 1e-6, (system, shower, dt)
 
 
 # --------------------------------------------------------------------------- filters

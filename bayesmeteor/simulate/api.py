@@ -18,8 +18,10 @@ event's ``reference_utc``, positions GCRS m)::
     reference_point {t_s, gcrs_m, lat_deg, lon_deg, height_m}   where radiant/orbit are exact
     begin_point, end_point {t_s, gcrs_m, lat_deg, lon_deg, height_m}  first/last detected
     zenith_angle_deg    of the apparent radiant at the reference point (geocentric vertical)
-    time_offsets_s {station: s}   recorded time = true time + offset (station 0: 0); correct
-                                  with Event.geometry(station, time_offset_s=-offset)
+    time_offsets_s {station: s}   the corrections to add to each station's recorded times to
+                                  put it on station 0's (true) clock, the same definition as
+                                  Solution.time_offsets_s (station 0: 0)
+    clock_errors_s {station: s}   recorded time = true time + error (= -time_offsets_s)
     max_convergence_angle_deg, convergence_angles_deg {"A-B": deg}  (noise-free planes)
     mass_kg, density_kg_m3 (None for kinematic cases), sol_lon_deg, duration_s
     dynamics {model, ...}, orbit (Orbit.to_dict() at the reference point), noise, gravity,
@@ -235,7 +237,9 @@ def _truth(ctx: Context, rec: MeteorRecord, seed, index, st_truth) -> dict:
         "end_point": _point(rec, last.x[-1], last.tau[-1]),
         "duration_s": float(last.tau[-1] - first.tau[0]),
         "zenith_angle_deg": zc,
-        "time_offsets_s": {s.id: float(rec.offsets_s[i])
+        "time_offsets_s": {s.id: -float(rec.offsets_s[i]) + 0.0
+                           for i, s in enumerate(ctx.system.stations) if s.id in st_truth},
+        "clock_errors_s": {s.id: float(rec.offsets_s[i])
                            for i, s in enumerate(ctx.system.stations) if s.id in st_truth},
         "max_convergence_angle_deg": max(conv.values()),
         "convergence_angles_deg": conv,
