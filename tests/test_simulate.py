@@ -22,7 +22,7 @@ from bayesmeteor.simulate.systems import StationSpec, System, get_system
 FAST = {"atmosphere": "polynomial"}
 
 TRUTH_KEYS = {
-    "radiant_geocentric_j2000", "vg_km_s", "v_init_km_s", "v_top_km_s", "radiant_apparent",
+    "radiant_geocentric", "vg_km_s", "v_init_km_s", "v_top_km_s", "radiant_apparent",
     "begin_point", "time_offsets_s", "max_convergence_angle_deg", "mass_kg", "density_kg_m3",
     "sol_lon_deg", "orbit", "reference_point", "end_point", "zenith_angle_deg", "seed", "index",
     "system", "shower", "v_init_two_body_km_s", "stations", "dynamics",
@@ -71,7 +71,7 @@ def test_truth_complete_and_json_round_trip(gem_events, tmp_path):
     assert set(tr["time_offsets_s"]) == set(ev.station_ids)
     assert tr["time_offsets_s"][ev.station_ids[0]] == 0.0 or "M1" not in ev.station_ids
     assert all(abs(v) <= 1.0 for v in tr["time_offsets_s"].values())
-    assert tr["orbit"]["ra_geo_deg"] == pytest.approx(tr["radiant_geocentric_j2000"]["ra_deg"],
+    assert tr["orbit"]["ra_geo_deg"] == pytest.approx(tr["radiant_geocentric"]["ra_deg"],
                                                       abs=1e-9)
     assert tr["orbit"]["vg_km_s"] == pytest.approx(tr["vg_km_s"], abs=1e-9)
     assert 1e-6 < tr["mass_kg"] < 1e-3 and 1000 <= tr["density_kg_m3"] <= 3000
@@ -88,7 +88,7 @@ def test_truth_geocentric_consistent_with_apparent(gem_events):
         rg, vg, _ = geocentric_radiant(np.array(tr["reference_point"]["gcrs_m"]),
                                        _unit(tr["radiant_apparent"]),
                                        tr["v_init_two_body_km_s"] * 1e3)
-        assert math.degrees(frames.angle_between(rg, _unit(tr["radiant_geocentric_j2000"]))) \
+        assert math.degrees(frames.angle_between(rg, _unit(tr["radiant_geocentric"]))) \
             < 1e-8
         assert vg / 1e3 == pytest.approx(tr["vg_km_s"], abs=1e-9)
 

@@ -10,7 +10,7 @@ The ``truth`` block of each event (plain JSON types; speeds km/s, angles deg, ti
 event's ``reference_utc``, positions GCRS m)::
 
     simulator, system, shower, seed, index, attempts, rejections {filter: count}
-    radiant_geocentric_j2000 {ra_deg, dec_deg}, vg_km_s
+    radiant_geocentric {ra_deg, dec_deg} (J2000), vg_km_s
     radiant_apparent {ra_deg, dec_deg}        tangent of the path at the reference point (GCRS)
     v_init_km_s         model speed at the first detected point (after any deceleration)
     v_init_two_body_km_s  sqrt(Vg^2 + 2 GM/r) at the reference point (no atmosphere)
@@ -226,7 +226,7 @@ def _truth(ctx: Context, rec: MeteorRecord, seed, index, st_truth) -> dict:
         "system": ctx.system.name, "shower": ctx.shower.code, "seed": int(seed),
         "index": int(index), "attempts": int(rec.attempts),
         "rejections": {k: int(v) for k, v in rec.stats.items()},
-        "radiant_geocentric_j2000": _radec(rec.radiant_geo),
+        "radiant_geocentric": _radec(rec.radiant_geo),
         "vg_km_s": rec.vg_m_s / 1e3,
         "radiant_apparent": _radec(rec.radiant_app),
         "v_init_km_s": float(first.speed[0]) / 1e3,

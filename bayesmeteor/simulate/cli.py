@@ -101,7 +101,7 @@ def cmd_simulate(args) -> int:
         rows.append({"index": args.start + k, "file": path.name, "name": ev.name,
                      "reference_utc": ev.reference_utc.isot, "stations": ev.station_ids,
                      "attempts": tr["attempts"], "vg_km_s": tr["vg_km_s"],
-                     "radiant_geocentric_j2000": tr["radiant_geocentric_j2000"],
+                     "radiant_geocentric": tr["radiant_geocentric"],
                      "max_convergence_angle_deg": tr["max_convergence_angle_deg"]})
     manifest = {"format": MANIFEST_FORMAT, "version": 1, "bayesmeteor_version": __version__,
                 "system": ctx.system.to_dict(), "shower": ctx.shower.to_dict(),
