@@ -82,10 +82,15 @@ def available_methods() -> list[str]:
     return sorted(METHODS)
 
 
+_MODULES = {"mc": "montecarlo"}
+"""Method-name prefixes whose module has another name."""
+
+
 def _lookup(method: str) -> Callable:
     key = str(method).lower()
     if key not in METHODS:
         module = key.split("-")[0]
+        module = _MODULES.get(module, module)
         try:
             importlib.import_module(f"{__name__}.{module}")
         except ModuleNotFoundError as exc:

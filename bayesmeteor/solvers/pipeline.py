@@ -41,8 +41,9 @@ from .rays import GRAVITY_MODELS, OFF, Gravity, Line, Rays, build_rays, project
 from .timing import TimingResult, estimate_offsets
 from .velocity import average_velocity, fhav, initial_slope_guess, sliding_fit
 
-__all__ = ["DEFAULTS", "Context", "resolve_options", "run_pipeline", "make_gravity",
-           "lengths", "reject_outliers", "timing_step", "converge", "build_solution"]
+__all__ = ["DEFAULTS", "Context", "Fit", "resolve_options", "run_pipeline", "fit_event",
+           "line_solver", "solution_of", "make_gravity", "lengths", "reject_outliers",
+           "timing_step", "converge", "build_solution"]
 
 _ARCSEC = np.pi / 180.0 / 3600.0
 
@@ -268,27 +269,51 @@ def _tolerances(info, timing, rays) -> tuple[float, float, float]:
     return max(1e-9, 1e-4 * sig_t), max(1e-11, 1e-4 * sig_a), max(1e-5, 1e-4 * sig_p)
 
 
-def run_pipeline(event, method: str, options: dict, velocity: str) -> Solution:
-    """Run IP (``method == "ip"``) or LoS and build the Solution; ``velocity`` is "fhav" or
-    "sliding" (which speed becomes v_init)."""
-    opts = resolve_options(options)
-    ctx = Context.create(event, opts)
-    rays = build_rays(event, ctx.initial_offsets())
-    min_q = float(opts["min_convergence_deg"])
-    ip = intersecting_planes(rays, min_convergence_deg=min_q)
-    gravity_on = bool(opts["gravity"])
+@dataclass
+class Fit:
+    """The converged state of the pipeline (everything :func:`build_solution` needs)."""
 
+    ctx: Context
+    rays: Rays
+    line: Line
+    info: object
+    grav: Gravity
+    timing: TimingResult | None
+    ip: PlanesResult
+    passes: int
+    converged: bool
+    n_rejected: int
+
+
+def line_solver(ctx: Context, method: str):
+    """``solve_line(rays, previous_line, gravity) -> (line, info)`` of a method: the IP planes
+    (``"ip"``) or the LoS fit with the context's options."""
+    opts = ctx.opts
+    min_q = float(opts["min_convergence_deg"])
     if method == "ip":
         def solve_line(r, prev, grav):
             res = intersecting_planes(r, grav, min_convergence_deg=min_q)
             return res.line, res
-        line, info = ip.line, ip
     else:
         def solve_line(r, prev, grav):
             w = ray_weights(r, prev, opts["station_weights"])
             fit = fit_line(r, prev, grav, loss=opts["loss"], weights=w,
                            l1_scale_arcsec=float(opts["l1_scale_arcsec"]))
             return fit.line, fit
+    return solve_line
+
+
+def fit_event(ctx: Context, method: str) -> Fit:
+    """Steps 1-4 of the module docstring for ``method`` ("ip" or a LoS variant)."""
+    event, opts = ctx.event, ctx.opts
+    rays = build_rays(event, ctx.initial_offsets())
+    min_q = float(opts["min_convergence_deg"])
+    ip = intersecting_planes(rays, min_convergence_deg=min_q)
+    gravity_on = bool(opts["gravity"])
+    solve_line = line_solver(ctx, method)
+    if method == "ip":
+        line, info = ip.line, ip
+    else:
         line, info = solve_line(rays, ip.line, OFF)
 
     rays, line, info, grav, timing, passes, conv = converge(ctx, rays, line, solve_line,
@@ -305,10 +330,22 @@ def run_pipeline(event, method: str, options: dict, velocity: str) -> Solution:
             passes += p2
     ip_final = info if method == "ip" else intersecting_planes(rays, grav,
                                                                min_convergence_deg=min_q)
-    sol = build_solution(ctx, method, velocity, rays, line, grav, info, ip_final, timing, passes,
-                 n_rejected)
-    sol.optimizer["converged"] = conv
+    return Fit(ctx, rays, line, info, grav, timing, ip_final, passes, conv, n_rejected)
+
+
+def solution_of(fit: Fit, method: str, velocity: str) -> Solution:
+    """The :class:`Solution` of a converged :class:`Fit`."""
+    sol = build_solution(fit.ctx, method, velocity, fit.rays, fit.line, fit.grav, fit.info,
+                         fit.ip, fit.timing, fit.passes, fit.n_rejected)
+    sol.optimizer["converged"] = fit.converged
     return sol
+
+
+def run_pipeline(event, method: str, options: dict, velocity: str) -> Solution:
+    """Run IP (``method == "ip"``) or LoS and build the Solution; ``velocity`` is "fhav" or
+    "sliding" (which speed becomes v_init)."""
+    ctx = Context.create(event, resolve_options(options))
+    return solution_of(fit_event(ctx, "ip" if method == "ip" else "los"), method, velocity)
 
 
 # --------------------------------------------------------------------------- Solution

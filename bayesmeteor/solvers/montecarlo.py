@@ -1,0 +1,298 @@
+"""The Monte Carlo solver of Vida et al. (2020, Paper I): method ``"mc"``.
+
+1. The nominal solution is the LoS pipeline's; each station's RMS angular residual
+   ``sigma_j`` (the cross-track scatter, i.e. the per-axis noise) is measured on it.
+2. Run ``i`` perturbs every used line of sight by independent ``N(0, (k sigma_j)^2)`` angles
+   along the two axes of its tangent basis (``k = mc_noise_scale``, 1 as in WMPL; the basis of
+   :func:`bayesmeteor.kernels.tangent_basis` is regular everywhere, unlike WMPL's u x z).
+3. The line is re-fitted to the perturbed rays, but the clock offsets, lengths, velocities
+   and the timing cost are computed from the *original* rays projected onto that line, so the
+   timing cost measures how dynamically consistent the real data are on each candidate line.
+   The line is fitted at the nominal offsets (the perturbation moves the offsets by
+   milliseconds, i.e. the stations by centimetres to a metre, far below the noise).
+4. A run is accepted if its timing cost is no worse than the nominal one (``mc_geometric=True``
+   accepts all; so does the fallback when fewer than 2 runs pass). Runs are made until
+   ``mc_runs`` are accepted or ``mc_runs_max`` (default 10 x) have been tried.
+5. The solution is the accepted run (nominal included) with the smallest timing cost; the
+   uncertainties are the spread of the accepted runs plus the nominal one: standard deviations
+   (ddof 0; circular for RA, longitudes and orbital angles), 95 % percentile intervals
+   (circular ones for angles), and covariances.
+
+Differences from WMPL, on purpose: the timing cost is this project's smooth one (the RMS of the
+stations' lengths about the shared length curve, :mod:`.timing`), not the piecewise-linear
+f_dt; the line fit is the 4-parameter least-squares fit of :mod:`.lines`; every run draws from
+its own generator spawned from ``SeedSequence(seed)`` (run ``i`` is the same whatever the number
+of worker processes or the batch size), so results are identical serially and in parallel.
+"""
+
+from __future__ import annotations
+
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import stats
+
+from ..errors import ValidationError
+from . import register
+from .pipeline import (
+    Context,
+    Fit,
+    build_solution,
+    fit_event,
+    line_solver,
+    make_gravity,
+    resolve_options,
+    solution_of,
+    timing_step,
+)
+from .rays import Line, build_rays, project
+
+__all__ = ["MC_DEFAULTS", "solve_mc", "circular_std_deg", "circular_interval_deg"]
+
+MC_DEFAULTS = {
+    "mc_runs": 100,             # accepted runs wanted (Paper II: 100)
+    "mc_runs_max": None,        # runs tried at most (default 10 x mc_runs)
+    "mc_noise_scale": 1.0,      # k: noise = k x station RMS residual, per axis
+    "mc_geometric": False,      # True: accept every run (no timing-cost filter)
+    "mc_workers": 1,            # processes (results identical for any number)
+    "mc_batch": 25,             # runs per task handed to a worker
+}
+
+_ARCSEC = np.pi / 180.0 / 3600.0
+_FALLBACK_SIGMA = np.radians(1.0)   # WMPL's fallback when a station's RMS is undefined
+
+
+@dataclass
+class _Run:
+    index: int
+    cost: float                 # timing RMS (s) of the original rays on the run's line
+    offsets: np.ndarray
+    line_point: np.ndarray
+    line_radiant: np.ndarray
+    timing: object
+    ok: bool
+
+
+def _station_sigmas(fit: Fit) -> np.ndarray:
+    """Per-station RMS angular residual (rad) of the nominal fit, per point."""
+    proj = project(fit.rays, fit.line, fit.grav)
+    sig = np.empty(fit.rays.station.size)
+    for sl in fit.rays.slices:
+        u = fit.rays.used[sl]
+        g = proj.angle[sl][u]
+        s = float(np.sqrt(np.mean(g ** 2))) if g.size else np.nan
+        sig[sl] = s if np.isfinite(s) and s > 0 else _FALLBACK_SIGMA
+    return sig
+
+
+def _one_run(fit: Fit, sigma: np.ndarray, seq: np.random.SeedSequence, index: int) -> _Run:
+    """Monte Carlo run ``index``: perturb, re-fit the line, time the original rays on it."""
+    ctx, opts = fit.ctx, fit.ctx.opts
+    rng = np.random.default_rng(seq)
+    eps = rng.standard_normal((sigma.size, 2)) * (float(opts["mc_noise_scale"]) * sigma)[:, None]
+    rays = fit.rays
+    try:
+        u = rays.u + eps[:, :1] * rays.e1 + eps[:, 1:] * rays.e2
+        line, _ = line_solver(ctx, "los")(rays.with_directions(u), fit.line, fit.grav)
+        timing = timing_step(ctx, rays, line, fit.grav, grid=False)
+    except (ValidationError, np.linalg.LinAlgError, FloatingPointError):
+        return _Run(index, np.inf, rays.offsets.copy(), fit.line.point.copy(),
+                    fit.line.radiant.copy(), None, False)
+    cost = float(timing.rms_s) if timing.success else np.inf
+    return _Run(index, cost, timing.offsets.copy(), line.point.copy(), line.radiant.copy(),
+                timing, bool(np.isfinite(cost)))
+
+
+def _run_batch(fit: Fit, sigma: np.ndarray, seqs, indices) -> list[_Run]:
+    return [_one_run(fit, sigma, seqs[k], int(i)) for k, i in enumerate(indices)]
+
+
+def circular_std_deg(x_deg) -> float:
+    """Circular standard deviation (deg) of angles in degrees (scipy.stats.circstd)."""
+    return float(stats.circstd(np.asarray(x_deg, float), high=360.0, low=0.0))
+
+
+def circular_interval_deg(x_deg, level: float = 0.95) -> list[float]:
+    """Central interval (deg) of angles: percentiles of the values unwrapped around their
+    circular mean (the ends may lie outside [0, 360))."""
+    x = np.asarray(x_deg, float)
+    mean = float(stats.circmean(x, high=360.0, low=0.0))
+    d = (x - mean + 180.0) % 360.0 - 180.0
+    q = np.percentile(d, [50 * (1 - level), 50 * (1 + level)])
+    return [float(mean + q[0]), float(mean + q[1])]
+
+
+def _stat(x, circular: bool) -> dict:
+    x = np.asarray(x, float)
+    x = x[np.isfinite(x)]
+    if x.size == 0:
+        return {"sigma": None, "ci95": None}
+    if circular:
+        return {"sigma": circular_std_deg(x), "ci95": circular_interval_deg(x)}
+    return {"sigma": float(np.std(x)), "ci95": [float(v) for v in np.percentile(x, [2.5, 97.5])]}
+
+
+def _uncertainties(sols, runs_tried: int, mode: str) -> tuple[dict, dict]:
+    """The uncertainty block and the per-run samples (arrays) from the accepted solutions."""
+    def col(fn):
+        out = []
+        for s in sols:
+            try:
+                v = fn(s)
+            except (AttributeError, TypeError):
+                v = None
+            out.append(np.nan if v is None else float(v))
+        return np.array(out)
+
+    samples = {
+        "ra_app_deg": col(lambda s: s.ra_app_deg),
+        "dec_app_deg": col(lambda s: s.dec_app_deg),
+        "v_init_km_s": col(lambda s: s.v_init_m_s / 1e3),
+        "v_avg_km_s": col(lambda s: s.v_avg_m_s / 1e3),
+        "ra_geo_deg": col(lambda s: s.orbit.ra_geo_deg),
+        "dec_geo_deg": col(lambda s: s.orbit.dec_geo_deg),
+        "vg_km_s": col(lambda s: s.orbit.vg_m_s / 1e3),
+        "a_au": col(lambda s: s.orbit.a_au),
+        "e": col(lambda s: s.orbit.e),
+        "i_deg": col(lambda s: s.orbit.i_deg),
+        "q_au": col(lambda s: s.orbit.q_au),
+        "Q_au": col(lambda s: s.orbit.Q_au),
+        "omega_deg": col(lambda s: s.orbit.omega_deg),
+        "node_deg": col(lambda s: s.orbit.node_deg),
+        "pi_deg": col(lambda s: s.orbit.pi_deg),
+        "true_anomaly_deg": col(lambda s: s.orbit.true_anomaly_deg),
+        "period_yr": col(lambda s: s.orbit.period_yr),
+        "tisserand_jupiter": col(lambda s: s.orbit.tisserand_jupiter),
+        "sol_lon_deg": col(lambda s: s.orbit.sol_lon_deg),
+        "begin_lat_deg": col(lambda s: s.begin["lat_deg"]),
+        "begin_lon_deg": col(lambda s: s.begin["lon_deg"]),
+        "begin_height_m": col(lambda s: s.begin["height_m"]),
+        "end_height_m": col(lambda s: s.end["height_m"]),
+        "timing_rms_s": col(lambda s: s.timing_rms_s),
+    }
+    circular = {"ra_app_deg", "ra_geo_deg", "omega_deg", "node_deg", "pi_deg",
+                "true_anomaly_deg", "sol_lon_deg", "begin_lon_deg"}
+    block = {"method": "monte-carlo", "mode": mode, "n_runs": runs_tried,
+             "n_accepted": len(sols) - 1, "n_used": len(sols),
+             "note": "spread of the accepted runs plus the nominal solution; RA sigmas are in "
+                     "degrees of RA (multiply by cos(dec) for on-sky angles)"}
+    for k, v in samples.items():
+        block[k] = _stat(v, k in circular)
+    offs = {sid: np.array([s.time_offsets_s[sid] for s in sols]) for sid in sols[0].station_ids}
+    block["time_offsets_s"] = {sid: _stat(v, False) for sid, v in offs.items()}
+    # Covariance of the geocentric radiant (on-sky, deg^2) and Vg (km/s) about the mean.
+    ok = np.isfinite(samples["ra_geo_deg"]) & np.isfinite(samples["vg_km_s"])
+    if ok.sum() >= 3:
+        ra, dec, vg = (samples[k][ok] for k in ("ra_geo_deg", "dec_geo_deg", "vg_km_s"))
+        ra0 = float(stats.circmean(ra, high=360.0, low=0.0))
+        x = ((ra - ra0 + 180.0) % 360.0 - 180.0) * np.cos(np.radians(np.mean(dec)))
+        cov = np.cov(np.vstack([x, dec, vg]), ddof=0)
+        block["covariance"] = {"names": ["ra_geo_cosdec_deg", "dec_geo_deg", "vg_km_s"],
+                               "matrix": cov.tolist()}
+    # State vector (begin point and velocity vector, GCRS) covariance, m and m/s.
+    state = np.array([np.concatenate([s.begin_gcrs_m, -s.v_init_m_s * s.radiant_gcrs])
+                      for s in sols])
+    block["state_covariance"] = {"names": ["x_m", "y_m", "z_m", "vx_m_s", "vy_m_s", "vz_m_s"],
+                                 "matrix": np.cov(state.T, ddof=0).tolist()}
+    return block, samples
+
+
+def _generate_runs(fit: Fit, sigma: np.ndarray, seed, n_target: int, n_max: int, workers: int,
+                   batch: int, geometric: bool, nominal_cost: float) -> tuple[list, int]:
+    """Runs in index order until ``n_target`` accepted or ``n_max`` tried; returns (accepted
+    runs, runs tried). Which runs are accepted does not depend on ``workers`` or ``batch``."""
+    root = np.random.SeedSequence(seed)
+    seqs = root.spawn(n_max)
+    accepted, tried = [], 0
+    pool = ProcessPoolExecutor(max_workers=workers) if workers > 1 else None
+    try:
+        start = 0
+        while start < n_max and len(accepted) < n_target:
+            need = n_target - len(accepted)
+            # Accepted fraction unknown: generate a round of at least the runs still needed.
+            stop = min(n_max, start + max(need, batch))
+            idx = np.arange(start, stop)
+            if pool is None:
+                runs = _run_batch(fit, sigma, [seqs[i] for i in idx], idx)
+            else:
+                chunks = [idx[k:k + batch] for k in range(0, idx.size, batch)]
+                futs = [pool.submit(_run_batch, fit, sigma, [seqs[i] for i in c], c)
+                        for c in chunks]
+                runs = [r for f in futs for r in f.result()]
+            for r in sorted(runs, key=lambda r: r.index):
+                if len(accepted) >= n_target:
+                    break
+                tried = r.index + 1
+                if r.ok and (geometric or r.cost <= nominal_cost):
+                    accepted.append(r)
+            start = stop
+    finally:
+        if pool is not None:
+            pool.shutdown()
+    # Runs tried = up to the one that completed the target (independent of batching).
+    return accepted, tried if len(accepted) >= n_target else min(start, n_max)
+
+
+@register("mc")
+def solve_mc(event, seed=None, **options):
+    """Monte Carlo solver (Vida et al. 2020; module docstring). Options: the LoS pipeline's
+    plus ``mc_runs`` (100 accepted runs), ``mc_runs_max`` (10 x), ``mc_noise_scale`` (1),
+    ``mc_geometric`` (False), ``mc_workers`` (1; results identical for any number),
+    ``mc_batch`` (25). ``seed`` seeds every run."""
+    opts = resolve_options(options, MC_DEFAULTS)
+    n_target = int(opts["mc_runs"])
+    if n_target < 1:
+        raise ValidationError(f"option 'mc_runs' = {opts['mc_runs']!r} must be >= 1")
+    n_max = int(opts["mc_runs_max"] or 10 * n_target)
+    if n_max < n_target:
+        raise ValidationError(f"option 'mc_runs_max' = {n_max} is below mc_runs = {n_target}")
+    workers = max(1, int(opts["mc_workers"]))
+    ctx = Context.create(event, opts)
+    nominal = fit_event(ctx, "los")
+    nominal_cost = float(nominal.timing.rms_s) if nominal.timing is not None else np.inf
+    sigma = _station_sigmas(nominal)
+
+    geometric = bool(opts["mc_geometric"])
+    runs, tried = _generate_runs(nominal, sigma, seed, n_target, n_max, workers,
+                                 int(opts["mc_batch"]), geometric, nominal_cost)
+    mode = "geometric" if geometric else "timing"
+    if len(runs) < 2 and not geometric:
+        # WMPL's fallback: too few runs pass the timing filter -> geometric uncertainties.
+        runs, tried = _generate_runs(nominal, sigma, seed, n_target, n_max, workers,
+                                     int(opts["mc_batch"]), True, nominal_cost)
+        mode = "geometric (fallback: fewer than 2 runs passed the timing filter)"
+
+    nominal_sol = solution_of(nominal, "mc", "sliding")
+    sols = [nominal_sol]
+    for r in runs:
+        sols.append(_run_solution(nominal, r))
+    costs = np.array([nominal_cost] + [r.cost for r in runs])
+    best = int(np.argmin(costs))
+    block, samples = _uncertainties(sols, tried, mode)
+    block["best_run"] = None if best == 0 else int(runs[best - 1].index)
+    block["nominal_timing_rms_s"] = nominal_cost
+    sol = sols[best]
+    sol.uncertainty = block
+    sol.extra["mc_samples"] = samples
+    sol.extra["mc_nominal"] = nominal_sol
+    sol.extra["mc_station_sigma_arcsec"] = {
+        sid: float(sigma[sl][0] / _ARCSEC) for sid, sl in zip(nominal.rays.station_ids,
+                                                             nominal.rays.slices)}
+    sol.optimizer["mc_runs_tried"] = tried
+    sol.optimizer["mc_runs_accepted"] = len(runs)
+    return sol
+
+
+def _run_solution(nominal: Fit, run: _Run):
+    """Solution of an accepted run: the original rays at the run's offsets, on its line. The
+    perturbation moved the offsets by milliseconds, so the line (fitted at the nominal offsets)
+    is not re-fitted; the stations are moved to the new times."""
+    ctx = nominal.ctx
+    rays = build_rays(ctx.event, run.offsets, used=nominal.rays.used)
+    line = Line(run.line_point, run.line_radiant)
+    grav = make_gravity(ctx, rays, line, None, run.timing) if nominal.grav.on else nominal.grav
+    sol = build_solution(ctx, "mc", "sliding", rays, line, grav, nominal.info, nominal.ip,
+                         run.timing, 1, nominal.n_rejected)
+    sol.optimizer["converged"] = nominal.converged
+    return sol
