@@ -88,8 +88,9 @@ def _spread_vs_error(n_events, seed, runs):
         rows.append((radiant_error_deg(sol, ev), sig))
     err, sig = np.array(rows).T
     ratio = np.sqrt(np.mean(err ** 2)) / np.sqrt(np.mean(sig ** 2))
-    print(f"\nMC on {n_events} noisy events (30 arcsec): RMS radiant error {np.sqrt(np.mean(err**2)):.4f}"
-          f" deg, RMS stated sigma {np.sqrt(np.mean(sig**2)):.4f} deg, ratio {ratio:.2f} "
+    rms_err, rms_sig = np.sqrt(np.mean(err ** 2)), np.sqrt(np.mean(sig ** 2))
+    print(f"\nMC on {n_events} noisy events (30 arcsec): RMS radiant error {rms_err:.4f} deg,"
+          f" RMS stated sigma {rms_sig:.4f} deg, ratio {ratio:.2f} "
           "(Paper II: true errors 2-4x the stated ones)")
     return err, sig, ratio
 
