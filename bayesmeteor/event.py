@@ -356,7 +356,13 @@ class Event:
     @cached_property
     def convergence_angles_deg(self) -> np.ndarray:
         """Convergence angle Q_ij between the station planes (deg), a symmetric matrix with a
-        zero diagonal."""
+        zero diagonal.
+
+        The planes are the Earth-fixed ones (stations fixed, lines of sight in the ITRS), as in
+        WMPL and Paper II's convergence filters. In that frame the trajectory direction differs
+        from the inertial one by the Earth-rotation term (up to ~1 deg for slow meteors), so
+        for nearly degenerate geometry this Q can differ noticeably from the inertial value
+        that the solvers report in ``Solution.convergence_angle_deg``."""
         from .geometry import convergence_angle_deg
 
         n = self.plane_normals
