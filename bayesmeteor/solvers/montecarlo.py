@@ -252,6 +252,11 @@ def solve_mc(event, seed=None, **options):
     nominal = fit_event(ctx, "los")
     nominal_cost = float(nominal.timing.rms_s) if nominal.timing is not None else np.inf
     sigma = _station_sigmas(nominal)
+    if nominal.timing is not None and opts["timing_degree"] == "auto":
+        # Runs keep the nominal degree of the shared length curve: the same model for every
+        # candidate line (comparable timing costs) and no per-run degree search.
+        nominal.ctx = Context(event, {**opts, "timing_degree": int(nominal.timing.degree)},
+                              ctx.ref, ctx.fixed)
 
     geometric = bool(opts["mc_geometric"])
     runs, tried = _generate_runs(nominal, sigma, seed, n_target, n_max, workers,
