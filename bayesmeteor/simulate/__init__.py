@@ -3,7 +3,10 @@
 ``bayesmeteor.simulate(system, shower, n, seed)`` returns simulated :class:`~bayesmeteor.Event`s
 (see :func:`bayesmeteor.simulate.api.simulate`); the submodules hold the pieces: observing
 ``systems``, ``showers``, the single-body ``ablation`` model, ``fov`` placement, ``sky`` (solar
-longitude and night), ``observe`` (frames, visibility, noise) and ``api``.
+longitude and night), ``context`` (options, per-run context, records), ``trajectory`` (line,
+along-track motion, gravity drop), ``visibility`` (frames, FOV, brightness), ``placement``
+(draws and FOV placement), ``observe`` (the attempt loop) and ``api`` (noise, clock offsets
+applied, truth block).
 """
 
 import sys as _sys
