@@ -249,6 +249,68 @@ height_msl_m = 383.0
         System.from_file(bad)
 
 
+SHOWER_TOML = """
+code = "ORI"
+name = "Orionids (test)"
+year = 2015
+sol_lon_peak_deg = 208.0
+activity_slope_b = 0.12
+ra_deg = 95.4
+dec_deg = 15.9
+ra_sigma_deg = 1.0
+dec_sigma_deg = 1.0
+vg_km_s = 66.2
+vg_sigma_km_s = 1.0
+ra_drift_deg_per_deg = 0.7
+mass_index = 2.0
+ablation_coeff_s2_km2 = 0.1
+density = [300.0, 1000.0]
+[mass_ranges]
+moderate = [-5.5, -4.0]
+"""
+
+
+def test_user_shower_from_toml_json_and_cli(tmp_path):
+    from bayesmeteor.simulate.cli import add_parser
+    from bayesmeteor.simulate.showers import Shower
+
+    path = tmp_path / "ori.toml"
+    path.write_text(SHOWER_TOML)
+    ori = Shower.from_file(path)
+    assert ori.code == "ORI" and ori.density.kind == "uniform" and ori.density.b == 1000.0
+    assert ori.mass_range("moderate") == (-5.5, -4.0) and ori.dec_drift_deg_per_deg == 0.0
+    assert get_shower(str(path)) == ori == get_shower(path)
+    js = tmp_path / "ori.json"
+    js.write_text(json.dumps(ori.to_dict()))
+    assert Shower.from_file(js) == ori
+    ev = simulate("moderate", str(path), n=1, seed=2, **FAST)[0]
+    assert ev.truth["shower"] == "ORI" and 300.0 <= ev.truth["density_kg_m3"] <= 1000.0
+    assert ev.truth["vg_km_s"] == pytest.approx(66.2, abs=6.0)
+    # base = a built-in, overriding one field (the paper's Draconid peak)
+    dra = tmp_path / "dra.toml"
+    dra.write_text('base = "DRA"\nsol_lon_peak_deg = 198.07\n')
+    assert get_shower(dra) == get_shower("DRA", sol_lon_peak_deg=198.07)
+    parser = argparse.ArgumentParser()
+    add_parser(parser.add_subparsers())
+    out = tmp_path / "out"
+    args = parser.parse_args(["simulate", "--system", "moderate", "--shower", str(path), "-n",
+                              "1", "--seed", "2", "--out", str(out), "--atmosphere",
+                              "polynomial", "--quiet"])
+    assert args.func(args) == 0
+    man = json.loads((out / "manifest.json").read_text())
+    assert man["shower"]["code"] == "ORI"
+    assert event_to_dict(read_event(out / man["events"][0]["file"])) == event_to_dict(ev)
+    for text, word in (('code = "X"\n', "missing key"), ("colour = 1\n" + SHOWER_TOML, "unknown"),
+                       (SHOWER_TOML.replace("[300.0, 1000.0]", "[1000.0, 300.0]"), "density"),
+                       ('base = "XYZ"\n', "built-in"), ("code = [\n", "cannot parse")):
+        bad = tmp_path / "bad.toml"
+        bad.write_text(text)
+        with pytest.raises(ValidationError, match=word):
+            get_shower(bad)
+    with pytest.raises(ValidationError, match="no such shower file"):
+        get_shower(tmp_path / "missing.toml")
+
+
 def test_builtin_systems():
     camo = get_system("camo")
     assert camo.ids == ["tavis", "elgin"] and camo.stations[0].lat_deg == 43.26420

@@ -31,7 +31,8 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
                     "of a seed is the same whatever -n, --start and --workers.")
     p.add_argument("--system", required=True,
                    help=f"built-in ({', '.join(available_systems())}) or a .toml/.json file")
-    p.add_argument("--shower", required=True, help=f"one of {', '.join(available_showers())}")
+    p.add_argument("--shower", required=True,
+                   help=f"built-in ({', '.join(available_showers())}) or a .toml/.json file")
     p.add_argument("-n", type=int, default=1, help="number of meteors (default 1)")
     p.add_argument("--seed", type=int, default=0, help="run seed (default 0)")
     p.add_argument("--start", type=int, default=0, help="index of the first meteor (default 0)")

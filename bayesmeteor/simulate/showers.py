@@ -51,9 +51,12 @@ from the resulting apparent radiant and speed.
 
 from __future__ import annotations
 
+import json
 import math
+import tomllib
 from collections.abc import Mapping
-from dataclasses import asdict, dataclass, replace
+from dataclasses import MISSING, asdict, dataclass, fields, replace
+from pathlib import Path
 
 import numpy as np
 
@@ -69,6 +72,7 @@ __all__ = [
     "available_showers",
     "draconids",
     "shower_from_dict",
+    "shower_from_file",
     "DRACONID_PEAK_DEG",
 ]
 
@@ -181,6 +185,47 @@ class _RadiantModel:
         out = asdict(self)
         out["type"] = type(self).__name__
         return out
+
+    @classmethod
+    def from_dict(cls, data: Mapping, source: str | None = None):
+        """Build from a mapping (the TOML/JSON layout of :meth:`from_file`, or ``to_dict``)."""
+        return shower_from_dict(data, source=source, kind=cls.__name__)
+
+    @classmethod
+    def from_file(cls, path):
+        """Load a user-defined shower (or fireball case) from a TOML (``.toml``) or JSON file.
+
+        Keys are the dataclass fields (angles in deg, J2000; speeds in km/s; masses log10 kg;
+        densities kg/m^3; sigma in s^2/km^2). TOML layout::
+
+            code = "ORI"                        # required fields: see the class docstring
+            name = "Orionids"
+            year = 2015
+            sol_lon_peak_deg = 208.0
+            activity_slope_b = 0.12
+            ra_deg = 95.4
+            dec_deg = 15.9
+            ra_sigma_deg = 1.0
+            dec_sigma_deg = 1.0
+            vg_km_s = 66.2
+            vg_sigma_km_s = 1.0
+            ra_drift_deg_per_deg = 0.7          # optional drifts, default 0
+            mass_index = 2.0
+            ablation_coeff_s2_km2 = 0.1
+            density = [300.0, 1000.0]           # uniform range; or 800.0 (fixed); or a table
+                                                # {kind = "log10normal", a = 2.93, b = 0.127}
+            [mass_ranges]                       # per system class, log10 kg
+            camo = [-6.5, -4.5]
+            moderate = [-6.0, -4.0]
+            allsky = [-3.5, -1.0]
+            [orbit_limits]                      # optional: keep only draws inside
+            a_au = [2.24, 2.28]
+
+        ``base = "GEM"`` starts from a built-in shower and overrides only the keys given;
+        ``type = "FireballCase"`` makes a kinematic fireball case. Errors (unknown or missing
+        keys, bad values) raise ValidationError naming the file.
+        """
+        return shower_from_file(path, kind=cls.__name__)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -376,15 +421,22 @@ def available_showers() -> list[str]:
 
 
 def get_shower(spec, **overrides) -> Shower | FireballCase:
-    """A shower by code (case-insensitive: DRA, GEM, PER, TAU, FIREBALL) or a Shower/
-    FireballCase instance, with optional field overrides (e.g. ``sol_lon_peak_deg=198.07``)."""
+    """A shower by code (case-insensitive: DRA, GEM, PER, TAU, FIREBALL), a path to a TOML/JSON
+    file (see :meth:`Shower.from_file`), a mapping, or a Shower/FireballCase instance, with
+    optional field overrides (e.g. ``sol_lon_peak_deg=198.07``)."""
     if isinstance(spec, _RadiantModel):
         base = spec
+    elif isinstance(spec, Mapping):
+        base = shower_from_dict(spec)
+    elif isinstance(spec, Path) or (isinstance(spec, str) and spec.lower().endswith(
+            (".toml", ".json"))):
+        base = shower_from_file(spec)
     elif isinstance(spec, str):
         key = spec.strip().upper()
         key = _ALIASES.get(key, key)
         if key not in _BUILTIN:
-            raise ValidationError(f"unknown shower {spec!r}; known: {', '.join(_BUILTIN)}")
+            raise ValidationError(f"unknown shower {spec!r}; known: {', '.join(_BUILTIN)} "
+                                  "(or give a .toml/.json file)")
         base = _BUILTIN[key]()
     else:
         raise ValidationError(f"cannot make a shower from {type(spec).__name__}")
@@ -397,16 +449,107 @@ def get_shower(spec, **overrides) -> Shower | FireballCase:
     return base
 
 
-def shower_from_dict(data: Mapping) -> Shower | FireballCase:
-    """Inverse of ``to_dict`` (for manifests)."""
-    d = dict(data)
-    kind = d.pop("type", "Shower")
-    if kind == "FireballCase":
-        for k in ("t0_fraction", "decel_m_s2"):
-            d[k] = tuple(d[k])
-        return FireballCase(**d)
-    d["density"] = DensityDistribution(**d["density"])
-    d["mass_ranges"] = tuple(tuple(x) for x in d["mass_ranges"])
-    d["orbit_limits"] = tuple(tuple(x) for x in d.get("orbit_limits", ()))
-    return Shower(**d)
+_KINDS = {"Shower": Shower, "FireballCase": FireballCase}
 
+
+def shower_from_file(path, kind: str | None = None) -> Shower | FireballCase:
+    """Load a shower or fireball case from a .toml or .json file (see :meth:`Shower.from_file`);
+    ``kind`` ("Shower" or "FireballCase") requires that type."""
+    p = Path(path)
+    try:
+        raw = p.read_bytes()
+    except FileNotFoundError:
+        raise ValidationError(f"{p}: no such shower file") from None
+    try:
+        if p.suffix.lower() == ".toml":
+            data = tomllib.loads(raw.decode())
+        elif p.suffix.lower() == ".json":
+            data = json.loads(raw)
+        else:
+            raise ValidationError(f"{p}: shower files must end in .toml or .json")
+    except (tomllib.TOMLDecodeError, json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise ValidationError(f"{p}: cannot parse: {exc}") from None
+    return shower_from_dict(data, source=str(p), kind=kind)
+
+
+def shower_from_dict(data: Mapping, source: str | None = None,
+                     kind: str | None = None) -> Shower | FireballCase:
+    """A Shower/FireballCase from a mapping: the file layout of :meth:`Shower.from_file` or
+    the output of ``to_dict`` (manifests)."""
+    where = source or "shower definition"
+    if not isinstance(data, Mapping):
+        raise ValidationError(f"{where}: must be a table/object, got {type(data).__name__}")
+    d = dict(data)
+    typ = d.pop("type", None)
+    base_code = d.pop("base", None)
+    values: dict = {}
+    if base_code is not None:
+        if not isinstance(base_code, str) or base_code.strip().upper() not in (
+                set(_BUILTIN) | set(_ALIASES)):
+            raise ValidationError(f"{where}: base = {base_code!r} must be a built-in shower "
+                                  f"({', '.join(_BUILTIN)})")
+        base = get_shower(base_code)
+        if typ is not None and typ != type(base).__name__:
+            raise ValidationError(f"{where}: type {typ!r} does not match base {base_code!r}")
+        typ = type(base).__name__
+        values = asdict(base)
+    typ = typ or kind or "Shower"
+    if typ not in _KINDS:
+        raise ValidationError(f"{where}: type = {typ!r} must be one of {sorted(_KINDS)}")
+    if kind is not None and typ != kind:
+        raise ValidationError(f"{where}: defines a {typ}, not a {kind}")
+    cls = _KINDS[typ]
+    known = {f.name for f in fields(cls)}
+    unknown = sorted(set(d) - known)
+    if unknown:
+        raise ValidationError(f"{where}: unknown key(s) {unknown}; known: {sorted(known)}")
+    values.update(d)
+    missing = sorted(f.name for f in fields(cls) if f.name not in values
+                     and f.default is MISSING and f.default_factory is MISSING)
+    if missing:
+        raise ValidationError(f"{where}: missing key(s) {missing}")
+    try:
+        if cls is Shower:
+            values["density"] = _density(values["density"], where)
+            values["mass_ranges"] = _ranges(values["mass_ranges"], "mass_ranges", where)
+            values["orbit_limits"] = _ranges(values.get("orbit_limits", ()), "orbit_limits",
+                                             where)
+        else:
+            for k in ("t0_fraction", "decel_m_s2"):
+                if k in values:
+                    values[k] = tuple(float(x) for x in values[k])
+        return cls(**values)
+    except ValidationError as exc:
+        raise ValidationError(f"{where}: {exc}") from None
+    except (TypeError, ValueError) as exc:
+        raise ValidationError(f"{where}: bad value: {exc}") from None
+
+
+def _density(val, where) -> DensityDistribution:
+    """density = DensityDistribution | {kind, a[, b]} | [lo, hi] (uniform) | number (fixed)."""
+    if isinstance(val, DensityDistribution):
+        return val
+    if isinstance(val, Mapping):
+        bad = sorted(set(val) - {"kind", "a", "b"})
+        if bad:
+            raise ValidationError(f"density: unknown key(s) {bad}; known: ['a', 'b', 'kind']")
+        return DensityDistribution(str(val.get("kind", "uniform")), float(val["a"]),
+                                   float(val.get("b", 0.0)))
+    if isinstance(val, (list, tuple)) and len(val) == 2:
+        return DensityDistribution("uniform", float(val[0]), float(val[1]))
+    if isinstance(val, (int, float)) and not isinstance(val, bool):
+        return DensityDistribution("fixed", float(val))
+    raise ValidationError(f"density = {val!r} must be [lo, hi] kg/m^3, a number or a table "
+                          "{kind, a, b}")
+
+
+def _ranges(val, name, where) -> tuple[tuple[str, float, float], ...]:
+    """{key: [lo, hi]} or [[key, lo, hi], ...] -> ((key, lo, hi), ...)."""
+    items = ([(k, *v) if isinstance(v, (list, tuple)) else (k, v) for k, v in val.items()]
+             if isinstance(val, Mapping) else list(val))
+    out = []
+    for it in items:
+        if not (isinstance(it, (list, tuple)) and len(it) == 3 and isinstance(it[0], str)):
+            raise ValidationError(f"{name}: entry {it!r} must be key = [lo, hi]")
+        out.append((it[0], float(it[1]), float(it[2])))
+    return tuple(out)
