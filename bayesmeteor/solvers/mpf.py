@@ -463,11 +463,14 @@ def _solution(event, method, ctx, los, param, prob, best, lo, hi, used, t_ref, n
         per_station[sid] = (model_res[sel] / _ARCSEC).tolist()
     sol.optimizer = {
         "cost": float(best.cost), "nfev": int(best.nfev), "njev": int(best.njev or 0),
-        "success": bool(best.success), "converged": bool(best.status > 0),
+        "success": bool(best.success),
+        "converged": bool(best.status > 0) and not at[:6].any(),
         "status": int(best.status), "message": str(best.message), "loss": opts["loss"],
         "rms_arcsec": float(np.sqrt(np.mean(model_res ** 2)) / _ARCSEC),
         "n_params": int(param.n), "n_residuals": int(best.fun.size),
         "at_bound": [param.names[i] for i in np.flatnonzero(at)],
+        "warnings": [f"{param.names[i]} ended on its search bound: the fit left the region "
+                     "around the LoS seed" for i in np.flatnonzero(at[:6])],
         "los_passes": int(los.passes), "los_converged": bool(los.converged)}
     sol.extra["mpf"] = {
         "model": model.name, "t_ref_s": t_ref, "names": list(param.names),
