@@ -73,6 +73,9 @@ def solve_one(event, method: str, opts: dict, seed: int) -> dict:
                offset_err_s=max(abs(sol.time_offsets_s[k] - v)
                                 for k, v in tr["time_offsets_s"].items()),
                offsets_on_bound=sol.any_offset_on_bound)
+    kin = sol.extra.get("mpf", {}).get("kinematics")
+    if kin:   # the model's speed parameter (V_inf for exp, as WMPL reports it)
+        row["dv_param_km_s"] = kin["v_m_s"] / 1e3 - tr["v_init_km_s"]
     if sol.orbit is None:
         return dict(row, err_geo_deg=None, dvg_km_s=None, orbit_error=sol.orbit_error)
     geo = tr["radiant_geocentric"]
@@ -110,6 +113,7 @@ def _stats(rows):
             med(col("err_geo_deg")), "err_geo_deg_rms": rms(col("err_geo_deg")),
             "dvg_km_s_rms": rms(col("dvg_km_s")), "dvg_km_s_median": med(col("dvg_km_s")),
             "dv_init_km_s_median": med(col("dv_init_km_s")),
+            "dv_param_km_s_median": med(col("dv_param_km_s")),
             "offset_err_s_median": med(col("offset_err_s")),
             "sigma_geo_deg_median": med(col("sigma_geo_deg")),
             "z_geo_rms": rms(col("z_geo")), "z_vg_rms": rms(col("z_vg"))}
