@@ -188,31 +188,39 @@ def _offsets_block(sol) -> list[str]:
     return out
 
 
+def _wrap(parts: list[str], indent: str = "  ", width: int = 96) -> list[str]:
+    """Join ``parts`` with "; " into lines of at most ~``width`` characters."""
+    out, line = [], ""
+    for p in parts:
+        if line and len(indent) + len(line) + len(p) + 2 > width:
+            out.append(indent + line)
+            line = ""
+        line = f"{line}; {p}" if line else p
+    if line:
+        out.append(indent + line)
+    return out
+
+
+def _kv(k, v) -> str:
+    if isinstance(v, float):
+        return f"{k} = {fmt(v, '.6g')}"
+    if isinstance(v, dict):
+        return f"{k} = {{" + ", ".join(f"{a}: {b}" for a, b in v.items()) + "}"
+    return f"{k} = {v}"
+
+
 def _optimizer_block(sol) -> list[str]:
     op = dict(sol.optimizer or {})
-    out = ["Optimiser"]
-    keys = ("loss", "cost", "rms_arcsec", "nfev", "iterations", "success", "converged",
-            "message")
-    parts = []
-    for k in keys:
-        if k in op:
-            v = op.pop(k)
-            parts.append(f"{k} = {fmt(v, '.6g') if isinstance(v, float) else v}")
-    for k, v in op.items():
-        if isinstance(v, (int, float, str, bool)) or v is None:
-            parts.append(f"{k} = {fmt(v, '.6g') if isinstance(v, float) else v}")
-    line = "  "
-    for p in parts:
-        if len(line) + len(p) > 96 and line.strip():
-            out.append(line.rstrip(" ;"))
-            line = "  "
-        line += p + "; "
-    if line.strip():
-        out.append(line.rstrip(" ;"))
+    order = ("loss", "cost", "rms_arcsec", "nfev", "iterations", "success", "converged",
+             "message")
+    parts = [_kv(k, op.pop(k)) for k in order if k in op]
+    parts += [_kv(k, v) for k, v in op.items()
+              if isinstance(v, (int, float, str, bool)) or v is None]
     n_pts = sum(s.n for s in sol.stations)
-    out.append(f"  points used {n_pts - sol.n_rejected} of {n_pts} ({sol.n_rejected} rejected "
-               f"as outliers)")
-    return out
+    return (["Optimiser"] + _wrap(parts)
+            + [f"  points used {n_pts - sol.n_rejected} of {n_pts} ({sol.n_rejected} "
+               "rejected as outliers)"]
+            + ["Options"] + _wrap([_kv(k, v) for k, v in (sol.options or {}).items()]))
 
 
 def _orbit_block(sol) -> list[str]:
