@@ -29,6 +29,7 @@ statistics):
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import asdict, dataclass, field
 
 import numpy as np
@@ -398,9 +399,9 @@ def _bootstrap_all(arrays, failed, n_boot, seed, level) -> dict:
             out[name] = np.where(m, v, 0.0).sum(axis=1) / m.sum(axis=1)
     for name, a in (("median_V", dvg), ("median_R", theta)):
         v, m = masked(a)
-        with np.errstate(all="ignore"):
-            out[name] = np.nanmedian(np.where(m, v, np.nan), axis=1) if m.any() else \
-                np.full(len(v), np.nan)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)   # all-NaN resamples
+            out[name] = np.nanmedian(np.where(m, v, np.nan), axis=1)
     res = {}
     lo, hi = (1 - level) / 2, (1 + level) / 2
     for name in _FIGURES:

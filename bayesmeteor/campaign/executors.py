@@ -33,10 +33,21 @@ __all__ = ["SerialExecutor", "ProcessExecutor", "DaskExecutor", "get_executor", 
 EXECUTORS = ("serial", "process", "dask")
 
 
-def _worker_env() -> None:
-    """Thread variables = 1 for processes started from now on (unless the user set them)."""
+def _worker_env() -> dict:
+    """Thread variables = 1 for processes started from now on (unless the user set them);
+    returns what to restore with :func:`_restore_env` once the workers are gone."""
+    saved = {k: os.environ.get(k) for k in THREAD_ENV}
     for k in THREAD_ENV:
         os.environ.setdefault(k, "1")
+    return saved
+
+
+def _restore_env(saved: dict | None) -> None:
+    for k, v in (saved or {}).items():
+        if v is None:
+            os.environ.pop(k, None)
+        else:
+            os.environ[k] = v
 
 
 class SerialExecutor:
@@ -67,7 +78,7 @@ class ProcessExecutor:
         self._pool = None
 
     def __enter__(self):
-        _worker_env()
+        self._env = _worker_env()
         ctx = multiprocessing.get_context(self.mp_context)
         self._pool = cf.ProcessPoolExecutor(max_workers=self.workers, mp_context=ctx,
                                             initializer=limit_threads)
@@ -89,6 +100,7 @@ class ProcessExecutor:
             # which resuming repairs); otherwise wait for a clean shutdown.
             self._pool.shutdown(wait=exc_type is None, cancel_futures=True)
             self._pool = None
+        _restore_env(getattr(self, "_env", None))
         return False
 
 
@@ -112,7 +124,7 @@ class DaskExecutor:
             raise ValidationError(
                 "the dask executor needs dask.distributed: pip install 'bayesmeteor[dask]' "
                 "(or pip install distributed)") from None
-        _worker_env()
+        self._env = _worker_env()
         if self.scheduler:
             self._client = Client(self.scheduler)
         else:
@@ -144,6 +156,7 @@ class DaskExecutor:
         if self._cluster is not None:
             self._cluster.close()
         self._client = self._cluster = None
+        _restore_env(getattr(self, "_env", None))
         return False
 
 

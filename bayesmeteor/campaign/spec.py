@@ -108,7 +108,7 @@ class CampaignSpec:
     systems, showers : list of str
     n, start : int
         Meteors ``start .. start + n - 1`` of every (system, shower).
-    methods : list of MethodSpec
+    methods : list of MethodSpec (or names, or MethodSpec keyword dicts)
     seed : int
         Root seed.
     options : dict
@@ -137,7 +137,8 @@ class CampaignSpec:
     def __post_init__(self):
         self.systems = _str_list(self.systems, "systems")
         self.showers = _str_list(self.showers, "showers")
-        self.methods = [m if isinstance(m, MethodSpec) else MethodSpec(**m)
+        self.methods = [m if isinstance(m, MethodSpec) else
+                        MethodSpec(m, m) if isinstance(m, str) else MethodSpec(**m)
                         for m in self.methods]
         if not self.methods:
             raise ValidationError("campaign 'methods' must not be empty")
