@@ -11,7 +11,11 @@ is a CAMO Draconid and moderate/all-sky Geminids (figure captions of section 2.4
 the tabulated simulated (and observed) initial speed, photometric mass (tau = 0.7 %, from the
 detected light curve, as the table's caption says) and zenith angle lie inside the range of our
 simulated ones (to half the last tabulated digit). Also the median lag at the end of CAMO
-Draconids (the paper's figure fig:camo_obs_sim_comp compares such lags). Writes
+Draconids (the paper's figure fig:camo_obs_sim_comp compares such lags), and the deceleration
+before the first detected point, v_init_two_body - v_init (two-body speed at the begin point minus
+the model speed there), beside Paper II section 3.3, which quotes (from Vida et al. 2018) a
+systematic V_g underestimate of ~200 m/s for cometary and ~300 m/s for asteroidal CAMO meteors
+(a solver figure, so it also contains the solvers' own initial-speed bias). Writes
 benchmarks/results/validate_simulator.json.
 """
 
@@ -40,6 +44,7 @@ CASES = [
 TOL = {"v_init_km_s": 0.05, "zenith_deg": 0.5}   # half the last tabulated digit
 TABLE4_SHOWER = {"camo": "DRA", "moderate": "GEM", "allsky": "GEM"}
 TABLES = Path(__file__).resolve().parents[2] / "shared" / "reference" / "paper_tables"
+PAPER2_CAMO_VG_BIAS_M_S = {"DRA": 200.0, "GEM": 300.0}   # Paper II sec. 3.3 (Vida et al. 2018)
 
 
 def _survival(events) -> dict:
@@ -90,6 +95,12 @@ def summarise(system, shower, events, label="") -> dict:
                                                       for t in tr])) / 1e3,
            "median_end_height_km": float(np.median([t["end_point"]["height_m"] for t in tr]))
            / 1e3}
+    decel = [1e3 * (t["v_init_two_body_km_s"] - t["v_init_km_s"]) for t in tr
+             if t["mass_kg"] is not None]
+    if decel:
+        row["predetection_decel_m_s"] = {
+            "median": float(np.median(decel)), "p10": float(np.percentile(decel, 10)),
+            "p90": float(np.percentile(decel, 90))}
     for key, vals in (("v_init_km_s", [t["v_init_km_s"] for t in tr]),
                       ("zenith_deg", [t["zenith_angle_deg"] for t in tr]),
                       ("mass_g", [1e3 * t["mass_kg"] for t in tr if t["mass_kg"] is not None]),
@@ -164,6 +175,13 @@ def main(argv=None) -> int:
     for r in rows:
         if "end_lag_m" in r:
             print(f"CAMO DRA {r['label']} lag at the end (m):", r["end_lag_m"])
+    for r in rows:
+        if "predetection_decel_m_s" in r:
+            d = r["predetection_decel_m_s"]
+            ref = (f" (Paper II: V_g low by ~{PAPER2_CAMO_VG_BIAS_M_S[r['shower']]:.0f} m/s)"
+                   if r["system"] == "camo" and r["shower"] in PAPER2_CAMO_VG_BIAS_M_S else "")
+            print(f"pre-detection deceleration {r['system']:17s} {r['shower']:4s} {r['label']:15s}"
+                  f" median {d['median']:6.1f} m/s [p10 {d['p10']:6.1f}, p90 {d['p90']:6.1f}]{ref}")
     out = Path(__file__).parent / "results" / "validate_simulator.json"
     out.write_text(json.dumps({"script": "validate_simulator", "n": args.n, "seed": args.seed,
                                "date_utc": datetime.datetime.now(datetime.UTC).isoformat(),

@@ -24,6 +24,12 @@ mass [kg], temperature [K]. With V = m / rho_m the volume, S = A V^(2/3) the cro
   ``luminosity_decel="drag"`` counts only the drag work, ``"wmpl"`` reproduces WMPL, ``"none"``
   drops the term.
 
+Classical variants (``AblationSettings``): ``ablation="sigma"`` replaces the Knudsen-Langmuir rate
+and the heat balance by the constant-ablation-coefficient law ``dm/dt = -(Lambda / 2q) S rho_a v^3``
+(sigma = Lambda / (2 q Gamma); T frozen), and ``g0 = 0`` switches gravity off: with
+``curvature="none"`` and an exponential atmosphere the classical analytic single-body solutions then
+hold exactly (benchmarks/validate_ablation.py, tests/test_ablation_reference.py).
+
 Integration: classical fourth-order Runge-Kutta on the full state with a fixed step (default 1 ms),
 compiled with numba. WMPL instead averages the mass-loss, temperature and drag rates over RK4-like
 sub-evaluations that do not advance the other variables, then takes an explicit Euler step (first
@@ -91,6 +97,7 @@ R_EARTH = 6367888.0  # m, WMPL's value (Earth radius at 43.9 deg latitude)
 _CURVATURE = {"none": 0, "exact": 1, "wmpl": 2}
 _LUM_DECEL = {"drag": 0, "wmpl": 1, "none": 2}
 _COLD_STOP = {"after_heating": 0, "wmpl": 1}
+_ABLATION = {"langmuir": 0, "sigma": 1}
 _REASONS = ("running", "mass", "cooled", "escaped", "nan", "ground", "slow", "max_steps")
 
 
@@ -211,6 +218,9 @@ class AblationSettings:
         cold_stop: "after_heating" (default) applies the cooled rule only once the body has been
             hotter than T_a + dT_cold; "wmpl" applies it always (WMPL), which stops large bodies
             that reach h_cold before they heat up.
+        ablation: "langmuir" (Campbell-Brown & Koschny: Knudsen-Langmuir rate, heat balance) or
+            "sigma" (classical constant ablation coefficient, see the module docstring).
+        g0: gravity at the surface [m/s^2], scaled by (R / (R + h))^2; 0 switches it off.
         stiff_lambda_dt: a step is split into RK4 sub-steps when (local decay rate) * dt exceeds
             this value [-] (RK4 is stable below 2.8); only the last ~20 % of the mass needs it.
     """
@@ -227,6 +237,8 @@ class AblationSettings:
     curvature: str = "exact"
     luminosity_decel: str = "drag"
     cold_stop: str = "after_heating"
+    ablation: str = "langmuir"
+    g0: float = G0
     stiff_lambda_dt: float = 0.5
 
     def __post_init__(self):
@@ -239,6 +251,7 @@ class AblationSettings:
         _check(self, "h_min", "m", lo=-math.inf)
         _check(self, "v_min", "m/s")
         _check(self, "stiff_lambda_dt", "", hi=2.5)
+        _check(self, "g0", "m/s^2", lo_ok=True, hi=100.0)
         if not (isinstance(self.max_steps, (int, np.integer)) and self.max_steps > 0):
             raise ValidationError(f"AblationSettings.max_steps must be a positive int, "
                                   f"got {self.max_steps!r}")
@@ -254,6 +267,9 @@ class AblationSettings:
         if self.cold_stop not in _COLD_STOP:
             raise ValidationError(f"AblationSettings.cold_stop must be one of {list(_COLD_STOP)}, "
                                   f"got {self.cold_stop!r}")
+        if self.ablation not in _ABLATION:
+            raise ValidationError(f"AblationSettings.ablation must be one of {list(_ABLATION)}, "
+                                  f"got {self.ablation!r}")
         if self.luminosity_decel not in _LUM_DECEL:
             raise ValidationError(f"AblationSettings.luminosity_decel must be one of "
                                   f"{list(_LUM_DECEL)}, got {self.luminosity_decel!r}")
@@ -336,7 +352,8 @@ class AblationResult:
 # parameter vector layout
 _P_RHO, _P_Q, _P_A, _P_GAMMA, _P_LAMBDA, _P_PREF, _P_B, _P_INV_TB = 0, 1, 2, 3, 4, 5, 6, 7
 _P_CP, _P_EPS, _P_TA, _P_TAU, _P_CURV, _P_LUM, _P_COLD = 8, 9, 10, 11, 12, 13, 14
-_N_P = 15
+_P_G, _P_ABL = 15, 16
+_N_P = 17
 # output columns
 _NCOL = 11  # t, s, h, v, m, T, I, a_d, |mdot|, vh, vv
 
@@ -347,8 +364,14 @@ def _rates(h, vh, vv, m, T, p, h0, dh, coeffs):
     v = math.sqrt(vh * vh + vv * vv)
     rho_a = math.exp(table_log_density(h, h0, dh, coeffs))
     r = R_EARTH + h
-    g = G0 * (R_EARTH / r) ** 2
-    if m > 0.0:
+    g = p[_P_G] * (R_EARTH / r) ** 2
+    if m > 0.0 and p[_P_ABL] == 1.0:
+        # classical constant-sigma ablation: all the heat flux ablates, no heat balance
+        area = p[_P_A] * (m / p[_P_RHO]) ** (2.0 / 3.0)
+        a_d = p[_P_GAMMA] * area * rho_a * v * v / m
+        mloss = p[_P_LAMBDA] * area * rho_a * v * v * v / (2.0 * p[_P_Q])
+        dT = 0.0
+    elif m > 0.0:
         v23 = (m / p[_P_RHO]) ** (2.0 / 3.0)
         area = p[_P_A] * v23
         a_d = p[_P_GAMMA] * area * rho_a * v * v / m
@@ -406,8 +429,10 @@ def _stiffness(m, T, k1, p):
     te = max(T, 1.0)
     v23 = (m / p[_P_RHO]) ** (2.0 / 3.0)
     mloss = k1[7]
-    lam_t = (16.0 * SIGMA_SB * p[_P_EPS] * v23 * te ** 3
-             + p[_P_Q] * mloss * (p[_P_B] / (te * te) - 0.5 / te)) / (p[_P_CP] * m)
+    lam_t = 0.0
+    if p[_P_ABL] == 0.0:
+        lam_t = (16.0 * SIGMA_SB * p[_P_EPS] * v23 * te ** 3
+                 + p[_P_Q] * mloss * (p[_P_B] / (te * te) - 0.5 / te)) / (p[_P_CP] * m)
     lam_m = (2.0 / 3.0) * mloss / m
     lam_v = 2.0 * k1[6] / k1[0]
     return max(abs(lam_t), lam_m, lam_v)
@@ -528,6 +553,8 @@ def _param_vector(pm: MeteoroidParams, st: AblationSettings) -> np.ndarray:
     p[_P_CURV] = _CURVATURE[st.curvature]
     p[_P_LUM] = _LUM_DECEL[st.luminosity_decel]
     p[_P_COLD] = _COLD_STOP[st.cold_stop]
+    p[_P_G] = st.g0
+    p[_P_ABL] = _ABLATION[st.ablation]
     return p
 
 
