@@ -36,7 +36,7 @@ so it is read as a typo. ``get_shower("DRA", sol_lon_peak_deg=198.07)`` reproduc
 (With the default "night" timing, which only uses the drawn solar longitude to pick the night,
 either value gives the same radiants, since the Draconid drift is zero; dates differ.)
 
-Long-duration fireball (Paper II section 3.7)
+Long-duration fireball (Paper II section 3.6)
 ---------------------------------------------
 :class:`FireballCase`: 14 km/s at 75 km, entry 30 deg above the horizon, 6.5 s, linear
 deceleration a ~ U(1500, 2750) m/s^2 from t0 ~ U(0.3, 0.6) x 6.5 s, no deceleration before the
@@ -406,7 +406,7 @@ def _fireball() -> FireballCase:
         sol_lon_peak_deg=180.1503, activity_slope_b=20.0, ra_deg=304.67053,
         dec_deg=-7.28225, ra_sigma_deg=0.04, dec_sigma_deg=0.07, vg_km_s=11.3,
         vg_sigma_km_s=0.02, default_timing="exact",
-        notes="Paper II section 3.7; meant for the allsky system")
+        notes="Paper II section 3.6; meant for the allsky system")
 
 
 _BUILTIN = {"DRA": draconids, "GEM": _geminids, "PER": _perseids, "TAU": _taurids,
