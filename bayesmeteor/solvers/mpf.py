@@ -9,7 +9,7 @@ model and its Jacobian are the numba kernels of :mod:`.mpf_model` (frames GCRS, 
 
 Parameters (internal, well conditioned; the seed is the LoS solution of :mod:`.pipeline`):
 
-=============  ==========================================================================
+===============  ==========================================================================
 ``alpha, beta``  radiant direction ``R = norm(R0 + alpha a + beta b)`` (rad, gnomonic, around
                  the LoS radiant ``R0``; ``a, b`` perpendicular to it)
 ``x, y, z``      position at the reference time ``A + x a + y b + z R0`` (m; ``A`` the LoS
@@ -20,7 +20,7 @@ Parameters (internal, well conditioned; the seed is the LoS solution of :mod:`.p
 ``q, ln_a2``     exp: ``a2 = exp(ln_a2)`` (1/s) and ``a1 = exp(q - a2 tau_c)`` (m), i.e. ``q``
                  is the log of the lag scale at the last point ``tau_c``: decorrelates a1, a2
 ``dt_<id>``      clock correction of each free station (s, within +-max_toffset)
-=============  ==========================================================================
+===============  ==========================================================================
 
 The reference time ``t_ref`` is the reference station's first used (corrected) frame, as in
 Gural's code (camera 0's first frame). The exponential model is :mod:`bayesmeteor.kinematics`
@@ -52,13 +52,24 @@ solver's layout). The reported state is the modelled position, velocity directio
 the path) and speed at the begin point (the earliest first frame), not the parameters at
 ``t_ref`` (WMPL reports ``R0`` and ``|V|``, V_inf for the exponential).
 
+Objective: the sum of squared angular residuals (two signed components per ray), weighted by
+``1/sigma`` (relative to the median) where the event gives per-point or per-station sigmas;
+``loss="l1"`` uses scipy's soft-L1 loss with ``l1_scale_arcsec`` (close to Gural's/WMPL's mean
+of unsquared angles). WMPL's ``station_weights`` are not used. Gravity: the drop of
+:mod:`.mpf_model` with the path tangent at ``t_ref`` (``gravity_model`` "integrated", the
+project's default, or "constant"; not Gural's ``R/(R+h)`` nor WMPL's antisymmetric form).
+``optimizer["converged"]`` is the polish's convergence and no geometry or speed parameter on its
+hard bound (``optimizer["warnings"]`` says which); offsets on their bound are flagged as in the
+LoS pipeline (``Solution.offsets_on_bound``, ``timing_warnings``).
+
 ``mpf-const-fhav``: the mpf-const solution, with v_init the first-half average velocity of the
 lengths of the rays re-projected onto it, pooling *all* stations (WMPL's Gural wrapper only ever
 tries leave-one-out subsets when there are more than two).
 
 Options (beside the pipeline's ``max_toffset``, ``fixed_offsets``, ``reference_station``,
-``estimate_timing``, ``gravity``, ``gravity_factor``, ``gravity_model`` ("integrated" or
-"constant"), ``reject_outliers``, ``outlier_sigma``, ``orbit``, which mean the same here):
+``estimate_timing``, ``gravity``, ``gravity_factor``, ``gravity_model``, ``reject_outliers``,
+``outlier_sigma``, ``loss``, ``l1_scale_arcsec``, ``orbit``, which mean the same here; the
+others, e.g. ``timing_degree``, ``max_passes``, ``min_convergence_deg``, apply to the LoS seed):
 
 ===================  ===========  ==============================================================
 global_search        multistart   "multistart", "de" or "none"
@@ -83,7 +94,7 @@ from ..errors import BayesMeteorError, ConvergenceError, GeometryError, Validati
 from ..kinematics import get_model
 from ..solution import Solution
 from . import register
-from .mpf_model import GRAVITY_MODES, MPFData, MPFParams
+from .mpf_model import GRAVITY_MODES, MPFData, MPFParams, profile_guesses
 from .pipeline import (
     Context,
     build_solution,
@@ -126,43 +137,6 @@ class _Problem:
 
 
 # --------------------------------------------------------------------------- seeding
-
-
-def _profile_guesses(name: str, tau, L, n_best: int = 3):
-    """Kinematic seeds from the LoS lengths ``L`` (m) against model time ``tau`` (s): a grid
-    over the nonlinear parameter (linear: t0; exp: a2) with linear least squares for the rest
-    (``L = z0 + L_model``). Returns up to ``n_best`` (rss, z0, kin) at the profile's local
-    minima, best first; a negative deceleration is replaced by (almost) none."""
-    one = np.ones_like(tau)
-
-    def fit(cols):
-        A = np.column_stack([one, tau] + cols)
-        coef = np.linalg.lstsq(A, L, rcond=None)[0]
-        r = L - A @ coef
-        return float(r @ r), coef
-
-    rss0, (z0, v0) = fit([])
-    if name == "constant":
-        return [(rss0, z0, np.array([v0]))]
-    lo, hi = float(tau.min()), float(tau.max())
-    span = max(hi - lo, 1e-3)
-    out = []
-    if name == "linear":
-        for t0 in np.linspace(lo, hi, 41):
-            rss, c = fit([-0.5 * np.maximum(tau - t0, 0.0) ** 2])
-            out.append((rss, c[0], np.array([c[1], c[2], t0])) if c[2] > 0 else
-                       (rss0, z0, np.array([v0, 0.0, t0])))
-    else:
-        for a2 in np.geomspace(0.2 / span, 40.0 / span, 48):
-            E = np.expm1(a2 * tau)
-            s = float(np.max(np.abs(E)))
-            rss, c = fit([-E / s])
-            out.append((rss, c[0], np.array([c[1], c[2] / s, a2])) if c[2] > 0 else
-                       (rss0, z0, np.array([v0, 1e-3 / np.expm1(a2 * hi), a2])))
-    rss = np.array([o[0] for o in out])
-    idx = [i for i in range(len(out)) if (i == 0 or rss[i] <= rss[i - 1])
-           and (i == len(out) - 1 or rss[i] <= rss[i + 1])]
-    return [out[i] for i in sorted(idx, key=lambda i: rss[i])[:n_best]]
 
 
 def _bounds(param: MPFParams, v0, span, tau_lo, tau_hi, max_toffset):
@@ -271,7 +245,7 @@ def solve_mpf(event, method: str, seed=None, **options) -> Solution:
     ref_rows = np.flatnonzero(used[rays.slices[ctx.ref]]) + rays.slices[ctx.ref].start
     t_ref = float(rays.t[ref_rows[0]]) if ref_rows.size else float(rays.t[used].min())
     tau = rays.t[used] - t_ref
-    guesses = _profile_guesses(model.name, tau, L[used])
+    guesses = profile_guesses(model.name, tau, L[used])
     R0 = los.line.radiant
     param = MPFParams(model, R0, proj.model_points[kb] - R0 * guesses[0][1], free,
                       rays.offsets, float(tau.max()), ids)

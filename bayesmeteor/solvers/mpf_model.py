@@ -72,7 +72,8 @@ from ..kinematics import (
 )
 
 __all__ = ["GRAVITY_OFF", "GRAVITY_CONSTANT", "GRAVITY_INTEGRATED", "GRAVITY_MODES",
-           "kin_jacobian", "mpf_evaluate", "mpf_positions", "MPFData", "MPFParams"]
+           "kin_jacobian", "mpf_evaluate", "mpf_positions", "MPFData", "MPFParams",
+           "profile_guesses"]
 
 GRAVITY_OFF, GRAVITY_CONSTANT, GRAVITY_INTEGRATED = 0, 1, 2
 GRAVITY_MODES = {"integrated": GRAVITY_INTEGRATED, "constant": GRAVITY_CONSTANT}
@@ -493,3 +494,40 @@ class MPFParams:
         for i, j in enumerate(self.free):
             D[6 + nk + j, 5 + nk + i] = 1.0
         return D
+
+
+def profile_guesses(name: str, tau, L, n_best: int = 3):
+    """Kinematic seeds from the LoS lengths ``L`` (m) against model time ``tau`` (s): a grid
+    over the nonlinear parameter (linear: t0; exp: a2) with linear least squares for the rest
+    (``L = z0 + L_model``). Returns up to ``n_best`` (rss, z0, kin) at the profile's local
+    minima, best first; a negative deceleration is replaced by (almost) none."""
+    one = np.ones_like(tau)
+
+    def fit(cols):
+        A = np.column_stack([one, tau] + cols)
+        coef = np.linalg.lstsq(A, L, rcond=None)[0]
+        r = L - A @ coef
+        return float(r @ r), coef
+
+    rss0, (z0, v0) = fit([])
+    if name == "constant":
+        return [(rss0, z0, np.array([v0]))]
+    lo, hi = float(tau.min()), float(tau.max())
+    span = max(hi - lo, 1e-3)
+    out = []
+    if name == "linear":
+        for t0 in np.linspace(lo, hi, 41):
+            rss, c = fit([-0.5 * np.maximum(tau - t0, 0.0) ** 2])
+            out.append((rss, c[0], np.array([c[1], c[2], t0])) if c[2] > 0 else
+                       (rss0, z0, np.array([v0, 0.0, t0])))
+    else:
+        for a2 in np.geomspace(0.2 / span, 40.0 / span, 48):
+            E = np.expm1(a2 * tau)
+            s = float(np.max(np.abs(E)))
+            rss, c = fit([-E / s])
+            out.append((rss, c[0], np.array([c[1], c[2] / s, a2])) if c[2] > 0 else
+                       (rss0, z0, np.array([v0, 1e-3 / np.expm1(a2 * hi), a2])))
+    rss = np.array([o[0] for o in out])
+    idx = [i for i in range(len(out)) if (i == 0 or rss[i] <= rss[i - 1])
+           and (i == len(out) - 1 or rss[i] <= rss[i + 1])]
+    return [out[i] for i in sorted(idx, key=lambda i: rss[i])[:n_best]]
