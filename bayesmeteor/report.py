@@ -129,7 +129,7 @@ def _solution_block(sol, event) -> list[str]:
     vsig = sol.v_init_sigma_m_s
     vs = f" +/- {vsig / 1e3:.4f}" if vsig is not None and math.isfinite(vsig) else ""
     lines.append(f"V_g     = {fmt(sol.vg_m_s and sol.vg_m_s / 1e3, '9.4f')} km/s   "
-                 "geocentric (outside the Earth's sphere of influence)")
+                 "geocentric (hyperbolic excess speed w.r.t. the Earth)")
     lines.append(f"v_init  = {sol.v_init_m_s / 1e3:9.4f}{vs} km/s   ({sol.velocity_method})")
     lines.append(f"v_avg   = {fmt(sol.v_avg_m_s / 1e3, '9.4f')} km/s   v_fhav = "
                  f"{fmt(sol.v_fhav_m_s / 1e3, '.4f')} km/s   v_sliding = "
