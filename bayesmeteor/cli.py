@@ -71,14 +71,23 @@ def method_choices() -> list[str]:
 
 
 def _parse_methods(text: str) -> list[str]:
+    """Comma-separated method names, each a known choice or one the solvers' lazy lookup
+    resolves (e.g. a family registered by a module imported on demand)."""
     from .errors import ValidationError
+    from .solvers import _lookup
 
     methods = [m.strip().lower() for m in str(text).split(",") if m.strip()]
     choices = method_choices()
-    bad = [m for m in methods if m not in choices]
+    bad = []
+    for m in methods:
+        if m not in choices:
+            try:
+                _lookup(m)
+            except ValidationError:
+                bad.append(m)
     if not methods or bad:
         raise ValidationError(f"--method {text!r}: unknown method(s) {', '.join(bad) or '(none)'}"
-                              f"; choose from {', '.join(choices)} (comma-separated)")
+                              f"; choose from {', '.join(method_choices())} (comma-separated)")
     return list(dict.fromkeys(methods))
 
 
