@@ -90,13 +90,14 @@ from numpy.polynomial import chebyshev
 from scipy.optimize import differential_evolution, least_squares
 
 from .. import frames
-from ..errors import BayesMeteorError, ConvergenceError, GeometryError, ValidationError
+from ..errors import ConvergenceError, GeometryError, ValidationError
 from ..kinematics import get_model
 from ..solution import Solution
 from . import register
 from .mpf_model import GRAVITY_MODES, MPFData, MPFParams, profile_guesses
 from .pipeline import (
     Context,
+    attach_orbit,
     build_solution,
     fit_event,
     lengths,
@@ -359,15 +360,6 @@ def _fhav_sigma(sol) -> float:
     return float(np.sqrt(r @ r / max(k - 2, 1) / np.sum((t - t.mean()) ** 2)))
 
 
-def _attach_orbit(sol) -> None:
-    from ..orbit import compute_orbit
-    try:
-        sol.orbit = compute_orbit(sol.reference_utc, sol.begin_gcrs_m, sol.radiant_gcrs,
-                                  sol.v_init_m_s, time_offset_s=sol.begin_time_s)
-    except (BayesMeteorError, OSError) as exc:
-        sol.orbit_error = f"{type(exc).__name__}: {exc}"
-
-
 def _projection_gravity(model, kin, P, R, t_ref, rays, factor) -> Gravity:
     """The pipeline's integrated drop for the MPF model (tangent at t_ref), so that rays are
     re-projected onto the same bent path the MPF fitted (``Gravity.length`` takes a Chebyshev
@@ -457,7 +449,7 @@ def _solution(event, method, ctx, los, param, prob, best, lo, hi, used, t_ref, n
                              "time_offsets_s": dict(zip(ids, los.rays.offsets.tolist()))}
     sol.extra["line"] = line
     if opts["orbit"]:
-        _attach_orbit(sol)
+        attach_orbit(sol)
     else:
         sol.orbit_error = "not computed (orbit=False)"
     if opts["uncertainty"]:

@@ -43,7 +43,7 @@ from .velocity import average_velocity, fhav, initial_slope_guess, sliding_fit
 
 __all__ = ["DEFAULTS", "Context", "Fit", "resolve_options", "run_pipeline", "fit_event",
            "line_solver", "solution_of", "make_gravity", "lengths", "reject_outliers",
-           "timing_step", "converge", "build_solution"]
+           "timing_step", "converge", "build_solution", "attach_orbit"]
 
 _ARCSEC = np.pi / 180.0 / 3600.0
 
@@ -474,13 +474,13 @@ def build_solution(ctx: Context, method: str, velocity: str, rays: Rays, line: L
                                else False for j, s in enumerate(stations)},
         extra={"sliding_fit": slide, "timing": timing, "line": line})
     if opts["orbit"]:
-        _attach_orbit(sol)
+        attach_orbit(sol)
     else:
         sol.orbit_error = "not computed (orbit=False)"
     return sol
 
 
-def _attach_orbit(sol: Solution) -> None:
+def attach_orbit(sol: Solution) -> None:
     """Fill ``sol.orbit`` from :func:`bayesmeteor.orbit.compute_orbit` at the begin point, or
     record why not in ``sol.orbit_error``."""
     try:
