@@ -83,10 +83,13 @@ def radiant_covariance(uncertainty: dict, dec_deg: float) -> np.ndarray | None:
 
 def calibration_inputs(truth: dict, solution) -> dict | None:
     """What calibration needs of one solution (a Solution or its ``to_dict()``), or None when
-    it has no orbit or no stated radiant uncertainty. Keys: ``theta_deg``, ``east_deg``,
-    ``north_deg`` (truth minus estimate, tangent plane at the estimate), ``dec_deg``,
+    it has no orbit or no stated radiant uncertainty. Keys: ``theta_deg`` (the paper's: from
+    the reported solution), ``east_deg``, ``north_deg`` (truth minus centre, tangent plane at
+    the centre), ``centre`` ("covariance" when the covariance block states its ``center``
+    [ra, dec, vg], e.g. posterior medians; else "solution": the reported values), ``dec_deg``,
     ``sigma_ra_deg`` (deg of RA), ``sigma_dec_deg``, ``sigma_rad_deg``
-    (= hypot(sigma_ra cos dec, sigma_dec)), ``cov_deg2`` (2x2 list), ``dvg_km_s``,
+    (= hypot(sigma_ra cos dec, sigma_dec)), ``cov_deg2`` (2x2 list), ``dvg_km_s`` (centre
+    minus truth),
     ``sigma_vg_km_s``, ``vg_ci95_km_s`` ([lo, hi] or None), ``vg_true_km_s``."""
     from .evaluate import great_circle_deg, tangent_offsets_deg
 
@@ -105,16 +108,26 @@ def calibration_inputs(truth: dict, solution) -> dict | None:
     if sa is None or sd is None:
         sa = math.sqrt(cov[0, 0]) / max(math.cos(math.radians(geo["dec_deg"])), 1e-12)
         sd = math.sqrt(cov[1, 1])
-    east, north = tangent_offsets_deg(geo["ra_deg"], geo["dec_deg"], tg["ra_deg"],
-                                      tg["dec_deg"])
+    # d2 and z are taken about the covariance's own centre when it states one (posterior
+    # medians of the Bayesian methods), else about the reported solution (MC: best run).
+    centre = (unc.get("covariance") or {}).get("center") if isinstance(
+        unc.get("covariance"), dict) else None
+    if centre is not None and len(centre) >= 3 and all(np.isfinite(centre[:3])):
+        ra_c, dec_c, vg_c, where = float(centre[0]), float(centre[1]), float(centre[2]), \
+            "covariance"
+    else:
+        ra_c, dec_c, vg_c, where = geo["ra_deg"], geo["dec_deg"], float(solution["vg_km_s"]), \
+            "solution"
+    east, north = tangent_offsets_deg(ra_c, dec_c, tg["ra_deg"], tg["dec_deg"])
     vci = unc.get("vg_km_s", {}).get("ci95") if isinstance(unc.get("vg_km_s"), dict) else None
     return {"theta_deg": great_circle_deg(geo["ra_deg"], geo["dec_deg"], tg["ra_deg"],
                                           tg["dec_deg"]),
-            "east_deg": east, "north_deg": north, "dec_deg": float(geo["dec_deg"]),
+            "east_deg": east, "north_deg": north, "centre": where,
+            "dec_deg": float(geo["dec_deg"]),
             "sigma_ra_deg": sa, "sigma_dec_deg": sd,
             "sigma_rad_deg": math.hypot(sa * math.cos(math.radians(geo["dec_deg"])), sd),
             "cov_deg2": cov.tolist(),
-            "dvg_km_s": float(solution["vg_km_s"]) - float(truth["vg_km_s"]),
+            "dvg_km_s": vg_c - float(truth["vg_km_s"]),
             "sigma_vg_km_s": _sigma(unc, "vg_km_s"),
             "vg_ci95_km_s": None if vci is None else [float(v) for v in vci],
             "vg_true_km_s": float(truth["vg_km_s"])}

@@ -62,11 +62,12 @@ def analyse_campaign(out, n_boot: int = 1000, seed: int = 0, duration_rule: str 
     with store:
         for key in store.groups():
             sy, sh, m = key
-            rows = [r for r in store.rows(sy, sh, m) if r["stage"] != "simulate"]
+            rows = [r for r in store.rows(sy, sh, m, record=False)
+                    if r["stage"] != "simulate"]
             crit = criteria_for(sy, sh, duration_rule=duration_rule,
                                 **(criteria_overrides or {}))
-            errs = [r["record"]["errors"] for r in rows]
-            cal_in = [r["record"].get("calibration") for r in rows]
+            errs = [r["errors"] for r in rows]
+            cal_in = [r["calibration"] for r in rows]
             ss = group_seed(seed, *key)
             s_boot, s_cal, s_conv = ss.spawn(3)
             res["criteria"][key] = crit

@@ -12,8 +12,10 @@ local disk (SQLite's locking is unreliable on network file systems).
 
 Row: the key, ``status`` ("ok" or "error"), ``stage`` of an error ("simulate", "solve",
 "evaluate"), ``error`` (message), the headline errors (``theta_deg``, ``dvg_km_s``,
-``dvinit_km_s``, ``convergence_deg``), timings (``simulate_s``, ``solve_s``), ``worker``, and
-``record``: a JSON document with the truth summary, ``Solution.to_dict()``, the errors
+``dvinit_km_s``, ``convergence_deg``), timings (``simulate_s``, ``solve_s``), ``worker``,
+``errors`` and ``calibration`` (JSON copies of the record's scoring inputs, so evaluation
+reads little), and ``record``: a JSON document with the truth summary,
+``Solution.to_dict()``, the errors
 (:func:`bayesmeteor.evaluate.trajectory_errors`), the calibration inputs, the solver seed and
 options, the posterior file. ``record`` holds only deterministic content (no timings or host
 names), so it is identical whichever executor ran the task.
@@ -31,7 +33,7 @@ from pathlib import Path
 __all__ = ["ResultStore", "STORE_NAME", "atomic_write_text"]
 
 STORE_NAME = "results.sqlite"
-SCHEMA_VERSION = 1
+SCHEMA_VERSION = 2
 
 _SCHEMA = """
 CREATE TABLE IF NOT EXISTS results (
@@ -39,15 +41,16 @@ CREATE TABLE IF NOT EXISTS results (
     status TEXT NOT NULL, stage TEXT, error TEXT,
     theta_deg REAL, dvg_km_s REAL, dvinit_km_s REAL, convergence_deg REAL,
     simulate_s REAL, solve_s REAL, worker TEXT, finished_unix REAL,
-    record TEXT NOT NULL,
+    errors TEXT, calibration TEXT, record TEXT NOT NULL,
     PRIMARY KEY (system, shower, k, method)
 );
+CREATE INDEX IF NOT EXISTS results_group ON results (system, shower, method);
 CREATE TABLE IF NOT EXISTS meta (key TEXT PRIMARY KEY, value TEXT);
 """
 
 _COLUMNS = ("system", "shower", "k", "method", "status", "stage", "error", "theta_deg",
             "dvg_km_s", "dvinit_km_s", "convergence_deg", "simulate_s", "solve_s", "worker",
-            "finished_unix", "record")
+            "finished_unix", "errors", "calibration", "record")
 
 
 def atomic_write_text(path, text: str) -> Path:
@@ -90,10 +93,28 @@ class ResultStore:
             self._db = sqlite3.connect(self.path, timeout=60)
             self._db.execute("PRAGMA journal_mode=WAL")
             self._db.execute("PRAGMA synchronous=FULL")
+            self._migrate()
             self._db.executescript(_SCHEMA)
-            self._db.execute("INSERT OR IGNORE INTO meta VALUES ('schema_version', ?)",
+            self._db.execute("INSERT OR REPLACE INTO meta VALUES ('schema_version', ?)",
                              (str(SCHEMA_VERSION),))
             self._db.commit()
+        self._columns = {r[1] for r in self._db.execute("PRAGMA table_info(results)")}
+
+    def _migrate(self) -> None:
+        """Schema 1 -> 2: add the ``errors``/``calibration`` columns, filled from records."""
+        cols = {r[1] for r in self._db.execute("PRAGMA table_info(results)")}
+        if not cols or "errors" in cols:
+            return
+        with self._db:
+            self._db.execute("ALTER TABLE results ADD COLUMN errors TEXT")
+            self._db.execute("ALTER TABLE results ADD COLUMN calibration TEXT")
+            rows = self._db.execute("SELECT rowid, record FROM results").fetchall()
+            for rowid, rec in rows:
+                d = json.loads(rec)
+                self._db.execute("UPDATE results SET errors = ?, calibration = ? WHERE "
+                                 "rowid = ?", (json.dumps(d.get("errors"), sort_keys=True),
+                                               json.dumps(d.get("calibration"),
+                                                          sort_keys=True), rowid))
 
     # -- context
     def close(self) -> None:
@@ -119,8 +140,11 @@ class ResultStore:
         for r in results:
             row = dict(r)
             row.setdefault("finished_unix", time.time())
-            row["record"] = json.dumps(row.get("record") or {}, sort_keys=True,
-                                       allow_nan=True)
+            rec = row.get("record") or {}
+            # Small copies of the scoring inputs, so evaluation need not parse the records.
+            for key in ("errors", "calibration"):
+                row[key] = json.dumps(rec.get(key), sort_keys=True)
+            row["record"] = json.dumps(rec, sort_keys=True, allow_nan=True)
             rows.append(tuple(row.get(c) for c in _COLUMNS))
         if not rows:
             return 0
@@ -157,22 +181,34 @@ class ResultStore:
         return [tuple(r) for r in self._db.execute(
             "SELECT DISTINCT system, shower, method FROM results ORDER BY 1, 2, 3")]
 
-    def rows(self, system=None, shower=None, method=None, parse: bool = True) -> Iterator[dict]:
-        """Stored rows (dicts with the columns; ``record`` parsed unless ``parse=False``),
-        ordered by system, shower, method, k; optional equality filters."""
+    def rows(self, system=None, shower=None, method=None, parse: bool = True,
+             record: bool = True) -> Iterator[dict]:
+        """Stored rows (dicts with the columns), ordered by system, shower, method, k;
+        optional equality filters. ``parse``: decode the JSON columns (``errors``,
+        ``calibration``, ``record``); ``record=False`` leaves the (large) record out."""
         where, args = [], []
         for col, val in (("system", system), ("shower", shower), ("method", method)):
             if val is not None:
                 where.append(f"{col} = ?")
                 args.append(val)
-        sql = f"SELECT {', '.join(_COLUMNS)} FROM results"
+        old = "errors" not in self._columns          # schema 1 read-only: derive them
+        cols = tuple(c for c in (_COLUMNS if record or old else _COLUMNS[:-1])
+                     if c in self._columns)
+        sql = f"SELECT {', '.join(cols)} FROM results"
         if where:
             sql += " WHERE " + " AND ".join(where)
         sql += " ORDER BY system, shower, method, k"
         for r in self._db.execute(sql, args):
-            d = dict(zip(_COLUMNS, r))
+            d = dict(zip(cols, r))
             if parse:
-                d["record"] = json.loads(d["record"])
+                for key in ("errors", "calibration", "record"):
+                    if d.get(key) is not None:
+                        d[key] = json.loads(d[key])
+                if old:
+                    d["errors"] = d["record"].get("errors")
+                    d["calibration"] = d["record"].get("calibration")
+                    if not record:
+                        del d["record"]
             yield d
 
     def deterministic_dump(self) -> list[tuple]:
