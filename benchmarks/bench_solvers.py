@@ -81,9 +81,10 @@ def solve_one(event, method: str, args, seed: int) -> dict:
             warnings.simplefilter("ignore")
             sol = bm.solve(event, method, seed=seed, reference_station=reference_station(event),
                            **_options(method, args))
-    except BayesMeteorError as exc:
+    except Exception as exc:  # noqa: BLE001  (a benchmark records every failure)
         row.update(ok=False, wall_s=time.perf_counter() - t0,
-                   error=f"{type(exc).__name__}: {exc}")
+                   error=f"{type(exc).__name__}: {exc}",
+                   unexpected=not isinstance(exc, BayesMeteorError))
         return row
     row["wall_s"] = time.perf_counter() - t0
     app = tr["radiant_apparent"]
@@ -118,6 +119,7 @@ def _stats(rows: list[dict]) -> dict:
     wall, app, geo = col("wall_s"), col("err_app_deg"), col("err_geo_deg")
     dvg, dv0, dt = col("dvg_km_s"), col("dv_init_km_s"), col("offset_err_s")
     return {"n": len(rows), "n_failed": len(rows) - len(ok),
+            "n_unexpected": sum(bool(r.get("unexpected")) for r in rows),
             "wall_s_median": med(wall), "wall_s_mean": float(wall.mean()) if wall.size else None,
             "err_app_deg_median": med(app), "err_app_deg_rms": rms(app),
             "err_geo_deg_median": med(geo), "err_geo_deg_rms": rms(geo),
@@ -189,6 +191,9 @@ def main(argv=None) -> int:
                 rows.append(r)
     summary = summarise(rows)
     print_table(summary)
+    for r in rows:
+        if not r["ok"]:
+            print(f"failed: {r['method']} {r['event']}: {r['error'][:160]}")
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps({
