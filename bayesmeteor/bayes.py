@@ -136,6 +136,7 @@ def sample(event, model: str = "mpf-linear", seed=None, *, priors=None, point=No
     m = build_model(event, model, point=point, solver_options=solver, **model_opts)
     pri = _priors(m, priors)
     sampler.setdefault("progress", False)
+    sampler.setdefault("check_every", 200)
     sampler.setdefault("initial_cov", m.initial_covariance(pri))
     pre = m.warnings()
     attrs = {"point_method": cls.point_method_name(), "event": getattr(event, "name", "")}

@@ -335,7 +335,10 @@ class RayModel(Model):
             theta = np.asarray(theta, dtype=np.float64)
         if theta.shape != (len(self.param_names),):
             return -math.inf
-        return float(self._loglike(theta))
+        try:
+            return float(self._loglike(theta))
+        except (ZeroDivisionError, ValueError, FloatingPointError):  # pathological theta
+            return -math.inf
 
     def sigmas(self, theta) -> np.ndarray:
         """Noise scales (M,) rad of ``theta`` (the fixed nominal ones if not sampled)."""
