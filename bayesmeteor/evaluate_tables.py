@@ -79,8 +79,8 @@ def _cells(s, paper, nd, fireball, ci):
     """(F, sigma_R, sigma_V) text of one group."""
     if s is None:
         return ["", "", ""]
-    f = (f"{_fmt(_g(s, 'F_percent'), 0)}%" if fireball
-         else f"{_g(s, 'F')}/{_g(s, 'n')}")
+    fp = _fmt(_g(s, "F_percent"), 0)
+    f = ((fp + "%" if fp != "-" else fp) if fireball else f"{_g(s, 'F')}/{_g(s, 'n')}")
     sr, sv = _fmt(_g(s, "sigma_R"), nd), _fmt(_g(s, "sigma_V"), nd)
     if ci:
         c = _g(s, "ci") or {}
@@ -93,8 +93,28 @@ def _cells(s, paper, nd, fireball, ci):
     return [f, sr, sv]
 
 
+_TEX_NAMES = {"sigma_R": r"$\sigma_R$", "sigma_V": r"$\sigma_V$", "sigma": r"$\sigma$",
+              "lambda_R": r"$\lambda_R$", "lambda_V": r"$\lambda_V$",
+              "lambda_R 95%": r"$\lambda_R$ 95\%", "KS p(d2)": r"KS $p(d^2)$"}
+
+
+def _tex(text) -> str:
+    """LaTeX-safe cell text (underscores, percent signs, ampersands, hashes escaped)."""
+    t = str(text)
+    if t in _TEX_NAMES:
+        return _TEX_NAMES[t]
+    for a, b in (("_", r"\_"), ("%", r"\%"), ("&", r"\&"), ("#", r"\#"),
+                 (">=", r"$\geq$")):
+        t = t.replace(a, b)
+    return t
+
+
 def _render(header1, header2, rows, fmt, caption):
     if fmt == "latex":
+        header1 = [_tex(h) for h in header1]
+        header2 = [""] + [_tex(h) for h in header2[1:]]
+        rows = [[_tex(c) for c in r] for r in rows]
+        caption = _tex(caption)
         ncol = len(header2)
         lines = [r"\begin{table*}", f"\\caption{{{caption}}}",
                  r"\begin{tabular}{l | " + " | ".join("c" * ((ncol - 1) // len(header1[1:]))
@@ -106,7 +126,7 @@ def _render(header1, header2, rows, fmt, caption):
         lines.append(" & ".join(header2) + r" \\")
         lines.append(r"\hline")
         for r in rows:
-            lines.append(" & ".join(c.replace("%", r"\%") for c in r) + r" \\")
+            lines.append(" & ".join(r) + r" \\")
         lines += [r"\hline", r"\end{tabular}", r"\end{table*}"]
         return "\n".join(lines) + "\n"
     widths = [max(len(str(r[i])) for r in [header2] + rows) for i in range(len(header2))]
