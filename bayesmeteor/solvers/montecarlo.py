@@ -33,7 +33,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import stats
 
-from ..errors import ValidationError
+from ..errors import GeometryError, ValidationError
 from . import register
 from .pipeline import (
     Context,
@@ -113,23 +113,23 @@ def circular_std_deg(x_deg) -> float:
     return float(stats.circstd(np.asarray(x_deg, float), high=360.0, low=0.0))
 
 
-def circular_interval_deg(x_deg, level: float = 0.95) -> list[float]:
+def circular_interval_deg(x_deg, level: float = 0.95, low: float = 0.0) -> list[float]:
     """Central interval (deg) of angles: percentiles of the values unwrapped around their
-    circular mean (the ends may lie outside [0, 360))."""
+    circular mean, which is taken in [low, low + 360) (the ends may lie outside it)."""
     x = np.asarray(x_deg, float)
-    mean = float(stats.circmean(x, high=360.0, low=0.0))
+    mean = float(stats.circmean(x, high=low + 360.0, low=low))
     d = (x - mean + 180.0) % 360.0 - 180.0
     q = np.percentile(d, [50 * (1 - level), 50 * (1 + level)])
     return [float(mean + q[0]), float(mean + q[1])]
 
 
-def _stat(x, circular: bool) -> dict:
+def _stat(x, circular: bool, low: float = 0.0) -> dict:
     x = np.asarray(x, float)
     x = x[np.isfinite(x)]
     if x.size == 0:
         return {"sigma": None, "ci95": None}
     if circular:
-        return {"sigma": circular_std_deg(x), "ci95": circular_interval_deg(x)}
+        return {"sigma": circular_std_deg(x), "ci95": circular_interval_deg(x, low=low)}
     return {"sigma": float(np.std(x)), "ci95": [float(v) for v in np.percentile(x, [2.5, 97.5])]}
 
 
@@ -176,9 +176,12 @@ def _uncertainties(sols, runs_tried: int, mode: str) -> tuple[dict, dict]:
     block = {"method": "monte-carlo", "mode": mode, "n_runs": runs_tried,
              "n_accepted": len(sols) - 1, "n_used": len(sols),
              "note": "spread of the accepted runs plus the nominal solution; RA sigmas are in "
-                     "degrees of RA (multiply by cos(dec) for on-sky angles)"}
+                     "degrees of RA (multiply by cos(dec) for on-sky angles); the solution is "
+                     "the run with the smallest timing cost, which need not lie inside the "
+                     "intervals"}
     for k, v in samples.items():
-        block[k] = _stat(v, k in circular)
+        # longitudes are reported in (-180, 180] like Solution.begin
+        block[k] = _stat(v, k in circular, low=-180.0 if k == "begin_lon_deg" else 0.0)
     offs = {sid: np.array([s.time_offsets_s[sid] for s in sols]) for sid in sols[0].station_ids}
     block["time_offsets_s"] = {sid: _stat(v, False) for sid, v in offs.items()}
     # Covariance of the geocentric radiant (on-sky, deg^2) and Vg (km/s) about the mean.
@@ -269,9 +272,14 @@ def solve_mc(event, seed=None, **options):
         mode = "geometric (fallback: fewer than 2 runs passed the timing filter)"
 
     nominal_sol = solution_of(nominal, "mc", "sliding")
-    sols = [nominal_sol]
+    sols, kept = [nominal_sol], []
     for r in runs:
-        sols.append(_run_solution(nominal, r))
+        try:
+            sols.append(_run_solution(nominal, r))
+        except GeometryError:      # a perturbed line that implies no meteor speed
+            continue
+        kept.append(r)
+    runs = kept
     costs = np.array([nominal_cost] + [r.cost for r in runs])
     best = int(np.argmin(costs))
     block, samples = _uncertainties(sols, tried, mode)

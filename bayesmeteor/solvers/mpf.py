@@ -96,6 +96,7 @@ from ..solution import Solution
 from . import register
 from .mpf_model import GRAVITY_MODES, MPFData, MPFParams, profile_guesses
 from .pipeline import (
+    SPEED_RANGE_M_S,
     Context,
     attach_orbit,
     build_solution,
@@ -251,6 +252,13 @@ def solve_mpf(event, method: str, seed=None, **options) -> Solution:
     param = MPFParams(model, R0, proj.model_points[kb] - R0 * guesses[0][1], free,
                       rays.offsets, float(tau.max()), ids)
     v0 = float(guesses[0][2][0])
+    lo_v, hi_v = SPEED_RANGE_M_S
+    if not (np.isfinite(v0) and lo_v <= v0 <= hi_v):
+        raise GeometryError(
+            f"event {event.name!r}: the LoS seed of {method!r} moves at {v0 / 1e3:.1f} km/s, "
+            f"outside the {lo_v / 1e3:g}-{hi_v / 1e3:g} km/s of meteors: the geometry does "
+            f"not determine the trajectory (max convergence angle "
+            f"{float(los.ip.convergence_deg.max()):.2f} deg between {rays.n_stations} stations)")
     span = max(float(tau.max() - tau.min()), 1e-3)
     lo, hi = _bounds(param, v0, span, float(tau.min()), float(tau.max()),
                      float(opts["max_toffset"]))

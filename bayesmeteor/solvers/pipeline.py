@@ -32,7 +32,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .. import frames, kernels
-from ..errors import BayesMeteorError, ValidationError
+from ..errors import BayesMeteorError, GeometryError, ValidationError
 from ..solution import Solution, StationResult
 from . import register
 from .lines import LineFit, fit_line, ray_weights
@@ -43,7 +43,7 @@ from .velocity import average_velocity, fhav, initial_slope_guess, sliding_fit
 
 __all__ = ["DEFAULTS", "Context", "Fit", "resolve_options", "run_pipeline", "fit_event",
            "line_solver", "solution_of", "make_gravity", "lengths", "reject_outliers",
-           "timing_step", "converge", "build_solution", "attach_orbit"]
+           "timing_step", "converge", "build_solution", "attach_orbit", "check_speed"]
 
 _ARCSEC = np.pi / 180.0 / 3600.0
 
@@ -473,11 +473,31 @@ def build_solution(ctx: Context, method: str, velocity: str, rays: Rays, line: L
         offsets_unconstrained={s.id: bool(timing.unconstrained[j]) if timing is not None
                                else False for j, s in enumerate(stations)},
         extra={"sliding_fit": slide, "timing": timing, "line": line})
+    check_speed(sol)
     if opts["orbit"]:
         attach_orbit(sol)
     else:
         sol.orbit_error = "not computed (orbit=False)"
     return sol
+
+
+SPEED_RANGE_M_S = (2e3, 1e5)
+"""Initial speeds a meteor can have (m/s): geocentric speeds are 11-73 km/s; the wide margins
+only catch solutions that the geometry did not determine."""
+
+
+def check_speed(sol: Solution) -> None:
+    """GeometryError if the solution's initial speed is outside :data:`SPEED_RANGE_M_S`: the
+    geometry did not determine the trajectory (nearly parallel planes, too few points), and a
+    confident wrong answer must not be returned."""
+    v = float(sol.v_init_m_s)
+    lo, hi = SPEED_RANGE_M_S
+    if not (np.isfinite(v) and lo <= v <= hi):
+        raise GeometryError(
+            f"event {sol.event_name!r}: method {sol.method!r} gives an initial speed of "
+            f"{v / 1e3:.1f} km/s, outside the {lo / 1e3:g}-{hi / 1e3:g} km/s of meteors: the "
+            f"geometry does not determine the trajectory (max convergence angle "
+            f"{sol.convergence_angle_deg:.2f} deg between {len(sol.stations)} stations)")
 
 
 def attach_orbit(sol: Solution) -> None:
