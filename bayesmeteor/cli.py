@@ -242,6 +242,10 @@ def build_parser() -> argparse.ArgumentParser:
     from .simulate.cli import add_parser as add_simulate_parser
 
     add_simulate_parser(sub)
+
+    from .campaign.cli import add_parser as add_campaign_parser
+
+    add_campaign_parser(sub)   # "campaign" and "evaluate" (alias "report")
     return parser
 
 
