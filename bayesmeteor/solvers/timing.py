@@ -233,7 +233,7 @@ def _refine(prob, offsets, free_idx, live, max_toffset):
     x0 = np.clip(offsets[free_idx], -max_toffset * (1 - 1e-12), max_toffset * (1 - 1e-12))
     sol = least_squares(fun, x0, bounds=(-max_toffset, max_toffset), method="trf",
                         jac="3-point", diff_step=1e-6, x_scale=1e-3,
-                        ftol=1e-15, xtol=1e-15, gtol=1e-15, max_nfev=200)
+                        ftol=1e-12, xtol=1e-12, gtol=1e-12, max_nfev=200)
     out = offsets.copy()
     out[free_idx] = sol.x
     return out
