@@ -19,9 +19,22 @@ def degenerate():
     return ev, {"max_toffset": 2.0, "reference_station": ref}
 
 
-@pytest.mark.parametrize("method,extra", [("los", {}), ("mc", {"mc_runs": 5}),
-                                          ("mpf-const", {})])
+@pytest.mark.parametrize("method,extra", [("los", {}), ("mc", {"mc_runs": 5})])
 def test_degenerate_geometry_is_refused(degenerate, method, extra):
     ev, opts = degenerate
     with pytest.raises(GeometryError, match="geometry does not determine the trajectory"):
         bm.solve(ev, method, seed=1, **opts, **extra)
+
+
+def test_degenerate_geometry_is_flagged_by_mpf(degenerate):
+    """MPF either refuses the event or returns a fit flagged as not converged, with the
+    parameters that hit their bounds named and no orbit."""
+    ev, opts = degenerate
+    try:
+        sol = bm.solve(ev, "mpf-const", seed=1, **opts)
+    except GeometryError as exc:
+        assert "geometry does not determine the trajectory" in str(exc)
+        return
+    assert sol.optimizer["converged"] is False
+    assert any("bound" in w for w in sol.optimizer["warnings"])
+    assert sol.orbit is None and sol.orbit_error

@@ -100,6 +100,7 @@ from .pipeline import (
     Context,
     attach_orbit,
     build_solution,
+    check_speed,
     fit_event,
     lengths,
     reject_outliers,
@@ -252,13 +253,10 @@ def solve_mpf(event, method: str, seed=None, **options) -> Solution:
     param = MPFParams(model, R0, proj.model_points[kb] - R0 * guesses[0][1], free,
                       rays.offsets, float(tau.max()), ids)
     v0 = float(guesses[0][2][0])
-    lo_v, hi_v = SPEED_RANGE_M_S
-    if not (np.isfinite(v0) and lo_v <= v0 <= hi_v):
-        raise GeometryError(
-            f"event {event.name!r}: the LoS seed of {method!r} moves at {v0 / 1e3:.1f} km/s, "
-            f"outside the {lo_v / 1e3:g}-{hi_v / 1e3:g} km/s of meteors: the geometry does "
-            f"not determine the trajectory (max convergence angle "
-            f"{float(los.ip.convergence_deg.max()):.2f} deg between {rays.n_stations} stations)")
+    # A seed speed outside what meteors do (mis-timed stations, degenerate geometry) would give
+    # an empty speed box: clamp it; a final speed outside the range is refused by
+    # pipeline.check_speed.
+    v0 = float(np.clip(np.nan_to_num(v0, nan=SPEED_RANGE_M_S[0]), *SPEED_RANGE_M_S))
     span = max(float(tau.max() - tau.min()), 1e-3)
     lo, hi = _bounds(param, v0, span, float(tau.min()), float(tau.max()),
                      float(opts["max_toffset"]))
@@ -410,6 +408,7 @@ def _solution(event, method, ctx, los, param, prob, best, lo, hi, used, t_ref, n
         sol.v_init_m_s, sol.velocity_method = float(sol.v_fhav_m_s), "fhav"
     else:
         sol.v_init_m_s, sol.velocity_method = float(vb), "mpf"
+    check_speed(sol)
 
     span = hi - lo
     at = (x - lo <= 1e-7 * span) | (hi - x <= 1e-7 * span)
