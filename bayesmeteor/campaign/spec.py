@@ -167,6 +167,10 @@ class CampaignSpec:
         for key in ("systems", "showers", "n", "methods", "seed"):
             if key not in d:
                 raise ValidationError(f"campaign spec lacks {key!r}")
+        tables = sorted(k for k, v in dict(d.get("options") or {}).items() if isinstance(v, dict))
+        if tables:
+            raise ValidationError(f"campaign [options] holds table(s) {', '.join(tables)}: "
+                                  "options of one method go in [method_options.<method>]")
         mopts = d.pop("method_options", None) or {}
         raw = d.pop("methods")
         if isinstance(raw, str):
