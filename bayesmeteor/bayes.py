@@ -18,10 +18,11 @@ Steps of :func:`sample`:
 
 Options (keywords of :func:`sample`) go to: the model (``noise``, ``nu``, ``noise_scales``,
 ``sigma_arcsec``, ``sigma_log``, ``max_line_offset_m``, ``speed_part``, and the kinematic
-models' ``v_bounds``, ``decel_scale``...; see each model's ``OPTIONS``), the sampler
-(:data:`SAMPLER_OPTIONS`: ``n_walkers``, ``moves``, ``max_steps``, ``backend``, ``progress``
-(default False here), ``n_ensembles``, ``thin``, ...), the DataTree (``derived``,
-``save_warmup``), and everything else to the classical point solver.
+models' ``v_bounds``, ``decel_max``; see each model's ``OPTIONS``), the sampler
+(:data:`SAMPLER_OPTIONS`: ``n_walkers``, ``moves`` (default :data:`DEFAULT_MOVES`),
+``max_steps``, ``check_every`` (default 200 here), ``backend``, ``progress`` (default False
+here), ``n_ensembles``, ``thin``, ...), the DataTree (``derived``, ``save_warmup``), and
+everything else to the classical point solver.
 
 Seeding: ``seed`` (int or None: fresh entropy, recorded in the DataTree) seeds the sampler
 exactly as :func:`bayesmeteor.sampling.run_emcee` does; the derived speed draws of the geometric
@@ -51,6 +52,12 @@ __all__ = ["sample", "build_model", "posterior_summary", "posterior_warnings", "
            "PosteriorWarning", "SAMPLER_OPTIONS", "RAY_MODELS", "solve_bayes"]
 
 DERIVED_SPAWN_KEY = 0xBA7E5
+DEFAULT_MOVES = "de"
+"""emcee moves of :func:`sample`: differential evolution (``DEMove``). On the event posteriors
+(near-Gaussian in these parametrisations) its integrated autocorrelation time is 3-4x shorter
+than the stretch move's (moderate-FOV meteor: los 26 vs 85 steps, mpf-const 41 vs 150,
+mpf-linear 53 vs 216, mpf-exp 50 vs 183); ``moves="stretch"`` or ``"de-snooker"`` select the
+others."""
 RAY_MODELS = tuple(n for n in ("ip", "los", "mpf-const", "mpf-linear", "mpf-exp")
                    if n in available_models())
 """Likelihood models :func:`sample` accepts (those whose module imported)."""
@@ -136,6 +143,7 @@ def sample(event, model: str = "mpf-linear", seed=None, *, priors=None, point=No
     m = build_model(event, model, point=point, solver_options=solver, **model_opts)
     pri = _priors(m, priors)
     sampler.setdefault("progress", False)
+    sampler.setdefault("moves", DEFAULT_MOVES)
     sampler.setdefault("check_every", 200)
     sampler.setdefault("initial_cov", m.initial_covariance(pri))
     pre = m.warnings()
@@ -177,6 +185,16 @@ def posterior_warnings(dt, model=None, priors=None) -> list[str]:
     if vg is not None and vg.get("valid_fraction", 1.0) < 0.99:
         out.append(f"{100 * (1 - vg['valid_fraction']):.1f} % of the draws are below the "
                    "escape speed (no orbit)")
+    for name in ("a1", "ln_decel"):
+        e = s["variables"].get(name)
+        if e and e.get("ci_95"):
+            lo, hi = e["ci_95"]
+            unresolved = lo < 0.05 * hi if name == "a1" else (
+                priors is not None and lo - priors[name].lo < 0.05 * (hi - lo))
+            if unresolved:
+                out.append("the deceleration is not resolved (consistent with none): the "
+                           "onset/shape terms follow their priors and mix slowly; consider "
+                           "mpf-const")
     if priors is not None:
         for name in priors.param_names:
             p = priors[name]

@@ -44,8 +44,8 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
                    help="step cap of the sampler (default 20000)")
     p.add_argument("--walkers", type=int, default=None, metavar="N",
                    help="walkers (default max(2 ndim + 2, 32))")
-    p.add_argument("--moves", choices=["stretch", "de", "de-snooker"], default="stretch",
-                   help="emcee moves (default stretch)")
+    p.add_argument("--moves", choices=["stretch", "de", "de-snooker"], default="de",
+                   help="emcee moves (default de: differential evolution)")
     p.add_argument("--ensembles", type=int, default=1, metavar="N",
                    help="independent ensembles (R-hat across them when >= 2)")
     p.add_argument("--backend", metavar="H5", help="HDF5 file to store (and resume) the chain")
