@@ -20,6 +20,8 @@ from typing import Any
 import numpy as np
 from astropy.time import Time
 
+from .jsonable import to_jsonable as _jsonable
+
 __all__ = ["Solution", "StationResult"]
 
 _ORBIT_KEYS = ("a_au", "e", "i_deg", "q_au", "Q_au", "omega_deg", "node_deg", "pi_deg",
@@ -335,19 +337,3 @@ def _num(x):
     return x if math.isfinite(x) else None
 
 
-def _jsonable(x):
-    if isinstance(x, dict):
-        return {str(k): _jsonable(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_jsonable(v) for v in x]
-    if isinstance(x, np.ndarray):
-        return _jsonable(x.tolist())
-    if isinstance(x, (bool, np.bool_)):
-        return bool(x)
-    if isinstance(x, (int, np.integer)):
-        return int(x)
-    if isinstance(x, (float, np.floating)):
-        return _num(x)
-    if x is None or isinstance(x, str):
-        return x
-    return str(x)

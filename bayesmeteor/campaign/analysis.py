@@ -25,7 +25,6 @@ intervals do not depend on what else the campaign holds.
 from __future__ import annotations
 
 import json
-import math
 import zlib
 from pathlib import Path
 
@@ -34,6 +33,7 @@ import numpy as np
 from ..calibration import calibrate_group
 from ..errors import ValidationError
 from ..evaluate import convergence_study, criteria_for, group_stats
+from ..jsonable import to_jsonable as _jsonable
 from .store import ResultStore, atomic_write_text
 
 __all__ = ["analyse_campaign", "evaluate_campaign", "group_seed"]
@@ -82,20 +82,6 @@ def analyse_campaign(out, n_boot: int = 1000, seed: int = 0, duration_rule: str 
                                                           seed=s_cal)
                 res["calibration_inputs"][key] = cal_in
     return res
-
-
-def _jsonable(x):
-    if isinstance(x, dict):
-        return {str(k): _jsonable(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_jsonable(v) for v in x]
-    if isinstance(x, np.ndarray):
-        return _jsonable(x.tolist())
-    if isinstance(x, (np.floating, float)):
-        return float(x) if math.isfinite(x) else None
-    if isinstance(x, np.integer):
-        return int(x)
-    return x
 
 
 def _tables(a: dict, paper: bool) -> tuple[str, str]:

@@ -18,14 +18,12 @@ is carried untouched. Floats are written with full precision, so a round trip is
 from __future__ import annotations
 
 import json
-import math
 from pathlib import Path
-
-import numpy as np
 
 from ..errors import EventFormatError
 from ..event import Event, Station
 from ..frames import Conventions
+from ..jsonable import to_jsonable as _jsonable
 
 __all__ = ["FORMAT", "VERSION", "event_to_dict", "event_from_dict", "read_json", "write_json"]
 
@@ -33,21 +31,6 @@ FORMAT = "bayesmeteor-event"
 VERSION = 1
 _ARRAYS = ("t_s", "ra_deg", "dec_deg", "az_deg", "alt_deg", "sigma_deg", "mag")
 _SCALARS = ("lat_deg", "lon_deg", "height_m", "sigma_arcsec", "fps")
-
-
-def _jsonable(x):
-    """NumPy scalars/arrays -> plain Python, recursively (for truth/meta blocks)."""
-    if isinstance(x, dict):
-        return {str(k): _jsonable(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_jsonable(v) for v in x]
-    if isinstance(x, np.ndarray):
-        return _jsonable(x.tolist())
-    if isinstance(x, np.generic):
-        return x.item()
-    if isinstance(x, float) and not math.isfinite(x):
-        return None
-    return x
 
 
 def event_to_dict(event: Event) -> dict:
