@@ -375,3 +375,17 @@ def test_derived_names_and_seeding(models):
                       "omega", "node"}
     assert all(np.array_equal(a[k], b[k], equal_nan=True) for k in a)
     assert np.all(np.isfinite(a["vg"])) and np.all((a["dec_g"] > -90) & (a["dec_g"] < 90))
+
+
+def test_radiant_at_the_celestial_pole():
+    """A radiant within a fraction of a degree of the pole: the tangent-plane parametrisation
+    and its prior are regular there, and the posterior draws straddle the pole."""
+    ev = exact_event(azimuth_deg=0.0, elevation_deg=43.5, noise_arcsec=10.0,
+                     rng=np.random.default_rng(9))
+    m = bayes.build_model(ev, "los")
+    assert abs(m.point.dec_app_deg) > 89.0
+    check_model(m, m.default_priors())
+    x = _draws(m, n=50, scale=200.0, seed=2)
+    assert np.all(np.isfinite([m.log_likelihood(xi) for xi in x]))
+    d = m.derived(x)
+    assert np.all(np.isfinite(d["dec_app"])) and np.ptp(d["ra_app"]) > 90.0
