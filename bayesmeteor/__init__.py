@@ -44,3 +44,14 @@ from .solution import Solution, StationResult  # noqa: E402
 from .solvers import available_methods, solve  # noqa: E402
 
 __all__ += ["Solution", "StationResult", "available_methods", "solve"]
+
+
+def sample(event, model: str = "mpf-linear", seed=None, **options):
+    """Posterior of ``model`` for ``event`` as an ArviZ DataTree; see
+    :func:`bayesmeteor.bayes.sample` (imported on first use: emcee/ArviZ are heavy)."""
+    from .bayes import sample as _sample
+
+    return _sample(event, model, seed, **options)
+
+
+__all__ += ["sample"]

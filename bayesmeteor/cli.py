@@ -246,6 +246,10 @@ def build_parser() -> argparse.ArgumentParser:
     from .campaign.cli import add_parser as add_campaign_parser
 
     add_campaign_parser(sub)   # "campaign" and "evaluate" (alias "report")
+
+    from .likelihoods.cli import add_parser as add_sample_parser
+
+    add_sample_parser(sub)
     return parser
 
 
