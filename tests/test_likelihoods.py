@@ -347,24 +347,31 @@ def test_geometric_speed_draws_are_the_weighted_fit(models):
     lengths (the module docstring's construction)."""
     from bayesmeteor.likelihoods.derived import speed_draws
 
-    m = models["los"]
-    th = _draws(m, n=3, scale=1.0)
-    _, _, v_hat, sd = speed_draws(m, th, np.random.default_rng(0))
-    win = speed_window(m.t, m.speed_part)
-    for i, x in enumerate(th):
-        P, R = _ref_line(x, m.frame)
-        _, s = _ref_model_points(m.S, m.u, m.dh, P, R)
-        _, tau, _, _, _ = kernels.bent_points(m.S, m.u, m.dh, P, R)
-        sinq = np.linalg.norm(np.cross(m.u, R), axis=1)
-        e = m.sigmas(x)[m.station] * m.scale * np.abs(s) / sinq
-        A = np.column_stack([np.ones(win.size), m.t[win]])
-        W = 1.0 / e[win] ** 2
-        cov = np.linalg.inv(A.T @ (A * W[:, None]))
-        coef = cov @ (A.T @ (W * -tau[win]))
-        assert v_hat[i] == pytest.approx(coef[1], rel=1e-9)
-        assert sd[i] == pytest.approx(math.sqrt(cov[1, 1]), rel=1e-6)
-    # the classical first-half average speed (the same window, unweighted)
-    assert abs(np.mean(v_hat) - m.point.v_fhav_m_s) < 5 * np.mean(sd)
+    win = speed_window(models["los"].t, models["los"].speed_part)
+    for mode in ("fixed", "free"):
+        m = models["los"]
+        m = bayes.build_model(m.event, "los", point=(m.fit, m.point), speed_offsets=mode)
+        th = _draws(m, n=3, scale=1.0)
+        _, _, v_hat, sd = speed_draws(m, th, np.random.default_rng(0))
+        for i, x in enumerate(th):
+            P, R = _ref_line(x, m.frame)
+            _, s = _ref_model_points(m.S, m.u, m.dh, P, R)
+            _, tau, _, _, _ = kernels.bent_points(m.S, m.u, m.dh, P, R)
+            sinq = np.linalg.norm(np.cross(m.u, R), axis=1)
+            e = m.sigmas(x)[m.station] * m.scale * np.abs(s) / sinq
+            st = m.station[win]
+            keep = np.isin(st, [j for j in range(3) if np.sum(st == j) >= 2])
+            rows = win[keep] if mode == "free" else win
+            icpt = (m.station[rows][:, None] == np.arange(3)).astype(float)
+            icpt = icpt[:, icpt.any(axis=0)] if mode == "free" else np.ones((rows.size, 1))
+            A = np.column_stack([icpt, m.t[rows]])
+            W = 1.0 / e[rows] ** 2
+            cov = np.linalg.inv(A.T @ (A * W[:, None]))
+            coef = cov @ (A.T @ (W * -tau[rows]))
+            assert v_hat[i] == pytest.approx(coef[-1], rel=1e-9)
+            assert sd[i] == pytest.approx(math.sqrt(cov[-1, -1]), rel=1e-6)
+        # the classical first-half average speed (the same window, unweighted, pooled)
+        assert abs(np.mean(v_hat) - m.point.v_fhav_m_s) < 5 * np.mean(sd)
 
 
 def test_derived_names_and_seeding(models):

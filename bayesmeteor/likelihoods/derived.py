@@ -13,15 +13,17 @@ every draw, the names of :data:`bayesmeteor.likelihoods.base.DERIVED_NAMES`:
 Speed of the geometry-only models (``ip``, ``los``), which have no speed parameter: for every
 draw the used rays are projected on the draw's line (with the fixed gravity drop), giving
 lengths ``L_k`` at the corrected times ``t_k``; ``v`` is drawn from its conditional posterior
-under a constant-speed length model ``L = c + v t`` over the first ``speed_part`` of the
-time-sorted points (0.5: the FHAV window), with flat priors on ``c, v`` and independent
-Gaussian length errors ``sigma_j scale_k range_k / sin q_k`` (the along-track component of the
-angular noise, at the draw's noise scale, seen at range ``range_k`` and angle ``q_k`` between
-the ray and the line): ``v ~ N(v_hat, var_v)`` of that weighted least-squares fit. For
-Gaussian noise the along-track components are independent of the cross-track ones the
-geometric likelihood uses, so (line, noise, v) is then a draw of the joint posterior of the
-linearised model. Clock offsets stay at the point solution's (their uncertainty is not
-propagated; the ``mpf-*`` models sample them). The standard normal deviates come from
+under a constant-speed length model over the first ``speed_part`` of the time-sorted points
+(0.5: the FHAV window), ``L = c_j + v t`` with one intercept per station (``speed_offsets =
+"free"``, the default: a free clock offset ``(c_j - c_ref) / v`` per station, so the offsets'
+uncertainty is marginalised; stations with fewer than 2 points in the window are left out) or
+one shared intercept at the point solution's offsets (``"fixed"``), with flat priors on the
+intercepts and ``v`` and independent Gaussian length errors ``sigma_j scale_k range_k / sin q_k``
+(the along-track component of the angular noise, at the draw's noise scale, seen at range
+``range_k`` and angle ``q_k`` between the ray and the line): ``v ~ N(v_hat, var_v)`` of that
+weighted least-squares fit. For Gaussian noise the along-track components are independent of
+the cross-track ones the geometric likelihood uses, so (line, noise, v) is then a draw of the
+joint posterior of the linearised model. The standard normal deviates come from
 ``numpy.random.default_rng(model.derived_seed)``, so the derived variables are a pure function
 of the draws and the seed.
 """
@@ -152,9 +154,12 @@ def noise_loglike(res, station, theta, i_sig, sig_fixed, scale, family, nu, log_
 
 
 @njit(cache=True, error_model="numpy")
-def _speed_fit(thetas, frame, S, u, dh, t, station, scale, i_sig, sig_fixed, window, kb):
+def _speed_fit(thetas, frame, S, u, dh, t, station, scale, i_sig, sig_fixed, window, kb,
+               per_station):
     """Per draw: WLS speed ``v_hat`` and its standard error (m/s) from the lengths of the
-    ``window`` rows, and the begin point (row ``kb``) on the draw's bent line."""
+    ``window`` rows (one intercept per station if ``per_station``, else one shared; stations
+    with fewer than 2 window rows are then skipped), and the begin point (row ``kb``) on the
+    draw's bent line."""
     nd = thetas.shape[0]
     v_hat = np.empty(nd)
     sd = np.empty(nd)
@@ -165,12 +170,16 @@ def _speed_fit(thetas, frame, S, u, dh, t, station, scale, i_sig, sig_fixed, win
     for k in window:
         t_mean += t[k]
     t_mean /= window.shape[0]
+    cnt = np.zeros(m)
+    for k in window:
+        cnt[station[k]] += 1.0
+    acc = np.empty((m, 5))
     for i in range(nd):
         th = thetas[i]
         P0, P1, P2, R0, R1, R2 = _line(th, frame)
         for j in range(m):
             sig[j] = th[i_sig + j] if i_sig >= 0 else sig_fixed[j]
-        sw = swt = swtt = swl = swtl = 0.0
+        acc[:, :] = 0.0
         for k in window:
             X0, X1, X2, s, tau = bent_point(S, u, k, dh[k], P0, P1, P2, R0, R1, R2)
             c0 = u[k, 1] * R2 - u[k, 2] * R1
@@ -180,14 +189,20 @@ def _speed_fit(thetas, frame, S, u, dh, t, station, scale, i_sig, sig_fixed, win
             e = sig[station[k]] * scale[k] * abs(s) / sinq
             w = 1.0 / (e * e)
             tk = t[k] - t_mean
-            sw += w
-            swt += w * tk
-            swtt += w * tk * tk
-            swl += w * (-tau)
-            swtl += w * tk * (-tau)
-        det = sw * swtt - swt * swt
-        v_hat[i] = (sw * swtl - swt * swl) / det
-        sd[i] = math.sqrt(sw / det) if det > 0 else np.nan
+            j = station[k] if per_station else 0
+            acc[j, 0] += w
+            acc[j, 1] += w * tk
+            acc[j, 2] += w * tk * tk
+            acc[j, 3] += w * (-tau)
+            acc[j, 4] += w * tk * (-tau)
+        sxx = sxy = 0.0
+        for j in range(m if per_station else 1):
+            if acc[j, 0] == 0.0 or (per_station and cnt[j] < 2):
+                continue
+            sxx += acc[j, 2] - acc[j, 1] * acc[j, 1] / acc[j, 0]
+            sxy += acc[j, 4] - acc[j, 1] * acc[j, 3] / acc[j, 0]
+        v_hat[i] = sxy / sxx
+        sd[i] = math.sqrt(1.0 / sxx) if sxx > 0 else np.nan
         X0, X1, X2, _, _ = bent_point(S, u, kb, dh[kb], P0, P1, P2, R0, R1, R2)
         Xb[i, 0], Xb[i, 1], Xb[i, 2] = X0, X1, X2
     return v_hat, sd, Xb
@@ -219,7 +234,7 @@ def speed_draws(model, thetas: np.ndarray, rng: np.random.Generator):
     window = speed_window(model.t, model.speed_part)
     v_hat, sd, Xb = _speed_fit(np.ascontiguousarray(thetas), model.frame, model.S, model.u,
                                model.dh, model.t, model.station, model.scale, model._i_sig,
-                               model._sig_fixed, window, kb)
+                               model._sig_fixed, window, kb, model.speed_offsets == "free")
     z = rng.standard_normal(thetas.shape[0])
     return v_hat + sd * z, Xb, v_hat, sd
 

@@ -463,6 +463,9 @@ class GeometricModel(RayModel):
         width of their prior, bound of the line offsets (m).
     speed_part : float
         Fraction of the time-sorted points whose lengths time the speed (0.5: FHAV's window).
+    speed_offsets : "free" or "fixed"
+        Clock offsets in that timing: one free intercept per station (marginalised, default)
+        or the point solution's (:mod:`.derived`).
     derived_seed : int or SeedSequence
         Seeds the speed draws of :meth:`derived` (``bayes.sample`` passes a child of its seed).
     """
@@ -471,10 +474,11 @@ class GeometricModel(RayModel):
     _method = "los"
     _core_names = ("xi", "eta", "x", "y")
     _core_units = ("rad", "rad", "m", "m")
-    OPTIONS = RayModel.OPTIONS | {"speed_part": 0.5, "derived_seed": 0}
+    OPTIONS = RayModel.OPTIONS | {"speed_part": 0.5, "speed_offsets": "free",
+                                  "derived_seed": 0}
 
     def __init__(self, event, *, point=None, solver_options=None, speed_part=0.5,
-                 derived_seed=0, **options):
+                 speed_offsets="free", derived_seed=0, **options):
         bad = sorted(set(options) - set(RayModel.OPTIONS))
         if bad:
             raise ValidationError(f"unknown {self._method} model option(s) {bad}; known: "
@@ -495,6 +499,9 @@ class GeometricModel(RayModel):
         if not 0.0 < float(speed_part) <= 1.0:
             raise ValidationError(f"speed_part = {speed_part!r} must be in (0, 1]")
         self.speed_part = float(speed_part)
+        if speed_offsets not in ("free", "fixed"):
+            raise ValidationError(f"speed_offsets = {speed_offsets!r}: use 'free' or 'fixed'")
+        self.speed_offsets = speed_offsets
         self.derived_seed = derived_seed
         self._finish_noise()
 
@@ -554,8 +561,8 @@ class GeometricModel(RayModel):
         return super().metadata() | {
             "point_method": self._method, "speed": "drawn per posterior draw from the timing "
             "of the lengths projected on its line (first speed_part of the points)",
-            "speed_part": self.speed_part, "anchor_gcrs_m": self.frame[0],
-            "reference_radiant_gcrs": self.frame[1]}
+            "speed_part": self.speed_part, "speed_offsets": self.speed_offsets,
+            "anchor_gcrs_m": self.frame[0], "reference_radiant_gcrs": self.frame[1]}
 
     def constant_data(self):
         return super().constant_data() | {"frame": (("frame_row", "xyz"), self.frame)}
