@@ -50,6 +50,8 @@ __all__ = ["sample", "build_model", "posterior_summary", "posterior_warnings", "
            "PosteriorWarning", "SAMPLER_OPTIONS", "RAY_MODELS", "solve_bayes"]
 
 DERIVED_SPAWN_KEY = 0xBA7E5
+AUTO = "auto"
+"""The ``model`` of :func:`sample` that compares the kinematic models and picks one."""
 DEFAULT_MOVES = "de"
 """emcee moves of :func:`sample`: differential evolution (``DEMove``). On the event posteriors
 (near-Gaussian in these parametrisations) its integrated autocorrelation time is 3-4x shorter
@@ -73,7 +75,7 @@ def _run_emcee_keys() -> set[str]:
 
 
 SAMPLER_OPTIONS = frozenset(_run_emcee_keys() | {"initial_point", "initial_cov"})
-BUILD_OPTIONS = frozenset({"derived", "save_warmup"})
+BUILD_OPTIONS = frozenset({"derived", "save_warmup", "pointwise"})
 
 # derived name -> key of the uncertainty block (the Monte Carlo solver's names)
 _BLOCK_KEYS = {"ra_g": "ra_geo_deg", "dec_g": "dec_geo_deg", "vg": "vg_km_s",
@@ -127,12 +129,32 @@ def sample(event, model: str = "mpf-linear", seed=None, *, priors=None, point=No
     """Sample the posterior of ``event`` under the likelihood ``model``; returns the ArviZ
     :class:`xarray.DataTree` (``posterior`` with the parameters and the derived ``ra_g``,
     ``dec_g``, ``vg``, ``v_init``, ``ra_app``, ``dec_app``, ``a``, ``e``, ``i``, ``q``,
-    ``omega``, ``node``; ``sample_stats``; ``observed_data``; ``constant_data``), or
-    ``(datatree, model)`` with ``return_model``. See the module docstring for the steps,
-    options and seeding; warnings about degenerate posteriors are issued as
-    :class:`PosteriorWarning` and stored in the root attribute ``warnings`` (JSON list)."""
+    ``omega``, ``node``; ``sample_stats``; ``log_likelihood`` (pointwise); ``observed_data``;
+    ``constant_data``), or ``(datatree, model)`` with ``return_model``. See the module
+    docstring for the steps, options and seeding; warnings about degenerate posteriors are
+    issued as :class:`PosteriorWarning` and stored in the root attribute ``warnings`` (JSON
+    list).
+
+    ``model="auto"``: the posteriors of the comparable kinematic models (``auto_models``,
+    default :func:`~bayesmeteor.inference.compare.comparable_models`), compared by PSIS-LOO
+    (:func:`~bayesmeteor.inference.compare.compare_models`, weights ``auto_method``, default
+    ``"stacking"``); returns the DataTree of the model with the largest weight with the
+    comparison in its attributes (``model_selection``, ``selected_model``, ``model_weights``)
+    and the model-averaged ``ra_g, dec_g, vg, v_init`` draws in its ``model_average`` group
+    (:func:`~bayesmeteor.inference.compare.selection_datatree`). ``priors``, ``point`` and
+    ``return_model`` apply to one model and are refused there."""
     from bayesmeteor.inference.sampling import sample_model
 
+    if str(model).strip().lower() == AUTO:
+        if priors is not None or point is not None or return_model:
+            raise ValidationError("sample(model='auto'): priors=, point= and return_model= "
+                                  "belong to one model; use compare_models(model_options=...)")
+        from bayesmeteor.inference.compare import compare_models, selection_datatree
+
+        models = options.pop("auto_models", None)
+        method = options.pop("auto_method", "stacking")
+        cmp = compare_models(event, models, seed, method=method, **options)
+        return selection_datatree(cmp)
     cls = _model_class(model)
     model_opts, sampler, build, solver = _split(cls, options)
     ss = seed if isinstance(seed, np.random.SeedSequence) else np.random.SeedSequence(
@@ -172,7 +194,7 @@ def posterior_warnings(dt, model=None, priors=None) -> list[str]:
     whose posterior fills the prior (unresolved), draws without an orbit."""
     from bayesmeteor.inference.sampling import summary
 
-    s = summary(dt)
+    s = summary(dt, ess=False)
     out = []
     if not s.get("converged", True):
         out.append(f"the sampler did not meet its convergence rule "

@@ -15,7 +15,19 @@ linear      v, a1 [m/s^2], t0 [s]   v t - a1 tau_p^2 / 2        v - a1 tau_p
 quadratic   v, a1, a2 [m/s^3], t0   linear + a2 tau_p^3 / 3     linear + a2 tau_p^2
 exp         v, a1 [m], a2 [1/s]     v t - a1 (exp(a2 t) - 1)    v - a1 a2 exp(a2 t)
 exp_gural   v, a1 [m], a2 [1/s]     v t - a1 exp(a2 t)          v - a1 a2 exp(a2 t)
+spline      v, t_0 [s], h [s],      v t - D(t)                  v - A(t)
+            a_0..a_{K-1} [m/s^2]
 ==========  ======================  ==========================  ======================
+
+``spline`` (the monotone law of the flexible likelihood; :func:`spline_model` makes one for
+``K >= 2`` knots): the deceleration ``a(t) >= 0`` is piecewise linear between its values
+``a_k`` at the knots ``t_k = t_0 + k h``, zero before ``t_0`` and ``a_{K-1}`` after the last
+knot; ``A(t) = int_{t_0}^t a`` is the speed lost and ``D(t) = int_{t_0}^t (t - u) a(u) du``
+the lag behind the constant speed ``v`` (the speed before ``t_0``). With every ``a_k >= 0``
+the speed never increases and the lag is non-decreasing and convex. ``t_0`` and ``h`` are the
+fixed knot grid carried in the parameter vector (not fitted: their Jacobian columns are zero);
+L(0) = -D(0) is not 0 unless ``t_0 >= 0``. The law is not in :data:`MODELS` (its number of
+parameters depends on ``K``).
 
 Jacchia/Whipple exponential: Gural's MPF code and WMPL's simulator (``JacchiaVelocity``) use
 ``exp_gural``, whose L(0) = -a1: the meteor at t = 0 is *not* at the reference point, which shifts
@@ -37,6 +49,7 @@ model id with a parameter array, for numba callers. Python callers use :func:`ge
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
@@ -70,6 +83,12 @@ __all__ = [
     "jac_length_exp_gural",
     "length_by_id",
     "speed_by_id",
+    "spline_model",
+    "spline_lag",
+    "length_spline",
+    "speed_spline",
+    "jac_length_spline",
+    "ID_SPLINE",
 ]
 
 # Integer ids for numba dispatch: 0-3 follow the Gural C code's numbering.
@@ -78,6 +97,7 @@ ID_LINEAR = 1
 ID_QUADRATIC = 2
 ID_EXP_GURAL = 3
 ID_EXP = 4
+ID_SPLINE = 5
 
 
 # --------------------------------------------------------------------------------------------------
@@ -254,6 +274,92 @@ def jac_length_exp_gural(t, v, a1, a2):
 
 
 # --------------------------------------------------------------------------------------------------
+# monotone spline: piecewise-linear deceleration a(t) >= 0 on a fixed knot grid
+# --------------------------------------------------------------------------------------------------
+@njit(cache=True)
+def spline_lag(t, p):
+    """``(D, A)`` at scalar time t [s] for ``p = [v, t_0, h, a_0..a_{K-1}]``: the lag D [m] behind
+    constant speed and the speed lost A [m/s] since ``t_0`` (module docstring). Whole segments
+    add ``A h + h^2 (2 a_i + a_{i+1}) / 6`` to D and ``h (a_i + a_{i+1}) / 2`` to A."""
+    t0 = p[1]
+    h = p[2]
+    K = p.shape[0] - 3
+    if not t > t0:
+        return 0.0, 0.0
+    x = (t - t0) / h
+    # compare before converting: int() of a huge float is undefined in numba
+    j = K - 1 if not x < K - 1 else int(math.floor(x))
+    D = 0.0
+    A = 0.0
+    for i in range(j):
+        ai = p[3 + i]
+        aj = p[4 + i]
+        D += A * h + h * h * (2.0 * ai + aj) / 6.0
+        A += 0.5 * h * (ai + aj)
+    s = t - (t0 + j * h)
+    aj = p[3 + j]
+    if j < K - 1:
+        g = (p[4 + j] - aj) / h
+        D += A * s + 0.5 * aj * s * s + g * s * s * s / 6.0
+        A += aj * s + 0.5 * g * s * s
+    else:
+        D += A * s + 0.5 * aj * s * s
+        A += aj * s
+    return D, A
+
+
+@njit(cache=True)
+def length_spline(t, p):
+    """Length [m] = v t - D(t) at 1-D times t [s] (``p`` as :func:`spline_lag`)."""
+    out = np.empty(t.shape[0])
+    for i in range(t.shape[0]):
+        out[i] = p[0] * t[i] - spline_lag(t[i], p)[0]
+    return out
+
+
+@njit(cache=True)
+def speed_spline(t, p):
+    """Speed [m/s] = v - A(t) at 1-D times t [s]."""
+    out = np.empty(t.shape[0])
+    for i in range(t.shape[0]):
+        out[i] = p[0] - spline_lag(t[i], p)[1]
+    return out
+
+
+@njit(cache=True)
+def jac_length_spline(t, p):
+    """Columns dL/dv [s], dL/dt_0, dL/dh (0: the grid is fixed), dL/da_k [s^2] (``-D`` of the
+    unit deceleration at knot k) for 1-D t [s]."""
+    K = p.shape[0] - 3
+    out = np.zeros((t.shape[0], 3 + K))
+    q = p.copy()
+    for k in range(K):
+        q[3:] = 0.0
+        q[3 + k] = 1.0
+        for i in range(t.shape[0]):
+            out[i, 3 + k] = -spline_lag(t[i], q)[0]
+    for i in range(t.shape[0]):
+        out[i, 0] = t[i]
+    return out
+
+
+@njit(cache=True)
+def jac_speed_spline(t, p):
+    """Columns dv/dv [-], 0, 0, dv/da_k [s] for 1-D t [s]."""
+    K = p.shape[0] - 3
+    out = np.zeros((t.shape[0], 3 + K))
+    q = p.copy()
+    for k in range(K):
+        q[3:] = 0.0
+        q[3 + k] = 1.0
+        for i in range(t.shape[0]):
+            out[i, 3 + k] = -spline_lag(t[i], q)[1]
+    for i in range(t.shape[0]):
+        out[i, 0] = 1.0
+    return out
+
+
+# --------------------------------------------------------------------------------------------------
 # integer dispatch for numba callers (likelihoods, solvers)
 # --------------------------------------------------------------------------------------------------
 @njit(cache=True)
@@ -271,6 +377,8 @@ def length_by_id(model_id, t, p):
         return p[0] * t - p[1] * np.exp(p[2] * t)
     if model_id == ID_EXP:
         return p[0] * t - p[1] * np.expm1(p[2] * t)
+    if model_id == ID_SPLINE:
+        return p[0] * t - spline_lag(t, p)[0]
     return np.nan
 
 
@@ -286,6 +394,8 @@ def speed_by_id(model_id, t, p):
         return p[0] - p[1] * tp + p[2] * tp * tp
     if model_id == ID_EXP_GURAL or model_id == ID_EXP:
         return p[0] - p[1] * p[2] * np.exp(p[2] * t)
+    if model_id == ID_SPLINE:
+        return p[0] - spline_lag(t, p)[1]
     return np.nan
 
 
@@ -323,6 +433,12 @@ class KinematicModel:
         return len(self.param_names)
 
     def _check(self, params: Sequence[float]) -> tuple[float, ...]:
+        if self.model_id == ID_SPLINE:   # the kernels take the parameter vector
+            p = np.asarray(params, dtype=np.float64).ravel()
+            if p.size != self.n_params:
+                raise ValidationError(f"kinematic model {self.name!r} takes {self.n_params} "
+                                      f"parameters {self.param_names}, got {p.size}")
+            return (np.ascontiguousarray(p),)
         p = tuple(float(x) for x in params)
         if len(p) != self.n_params:
             raise ValidationError(
@@ -335,6 +451,8 @@ class KinematicModel:
         """Length [m] at t [s] (float or array) for ``params`` in ``param_names`` order."""
         p = self._check(params)
         if np.ndim(t) == 0:
+            if self.model_id == ID_SPLINE:   # array kernels only
+                return float(self.length_kernel(np.array([float(t)]), *p)[0])
             return float(self.length_kernel(float(t), *p))
         return self.length_kernel(np.ascontiguousarray(t, dtype=np.float64), *p)
 
@@ -342,6 +460,8 @@ class KinematicModel:
         """Speed [m/s] at t [s] (float or array)."""
         p = self._check(params)
         if np.ndim(t) == 0:
+            if self.model_id == ID_SPLINE:   # array kernels only
+                return float(self.speed_kernel(np.array([float(t)]), *p)[0])
             return float(self.speed_kernel(float(t), *p))
         return self.speed_kernel(np.ascontiguousarray(t, dtype=np.float64), *p)
 
@@ -388,6 +508,20 @@ MODELS: dict[str, KinematicModel] = {
 }
 
 MODEL_IDS: dict[str, int] = {name: m.model_id for name, m in MODELS.items()}
+
+
+def spline_model(n_knots: int) -> KinematicModel:
+    """The ``spline`` law (module docstring) with ``n_knots`` (>= 2) knots: parameters
+    ``v, t_0, h, a_0 .. a_{K-1}``; the kernels take the parameter vector."""
+    K = int(n_knots)
+    if K < 2:
+        raise ValidationError(f"a spline law needs at least 2 knots, got {n_knots!r}")
+    names = ("v", "t_0", "h") + tuple(f"a_{k}" for k in range(K))
+    units = ("m/s", "s", "s") + ("m/s^2",) * K
+    return KinematicModel(
+        "spline", ID_SPLINE, names, units, length_spline, speed_spline, jac_length_spline,
+        jac_speed_spline, False,
+        f"L = v t - D(t), deceleration >= 0 piecewise linear on {K} knots t_0 + k h")
 
 _ALIASES = {"const": "constant", "jacchia": "exp", "exponential": "exp", "lin": "linear"}
 

@@ -67,8 +67,10 @@ from bayesmeteor.models.kinematics import (
     ID_EXP_GURAL,
     ID_LINEAR,
     ID_QUADRATIC,
+    ID_SPLINE,
     length_by_id,
     speed_by_id,
+    spline_lag,
 )
 from bayesmeteor.models.mpf_drop import (  # noqa: F401  (GRAVITY_*, drop_factors re-exported)
     _CH_CHEB,
@@ -120,6 +122,16 @@ def kin_jacobian(model_id, t, p, out):
         out[0] = t
         out[1] = -math.expm1(p[2] * t)
         out[2] = -p[1] * t * e
+    elif model_id == ID_SPLINE:
+        # dL/da_k = -D of a unit deceleration at knot k; the knot grid (t_0, h) is fixed
+        q = p.copy()
+        out[0] = t
+        out[1] = 0.0
+        out[2] = 0.0
+        for k in range(p.shape[0] - 3):
+            q[3:] = 0.0
+            q[3 + k] = 1.0
+            out[3 + k] = -spline_lag(t, q)[0]
 
 
 @njit(cache=True)

@@ -21,12 +21,13 @@ from bayesmeteor.models.kinematics import (
     ID_EXP_GURAL,
     ID_LINEAR,
     ID_QUADRATIC,
+    ID_SPLINE,
     length_by_id,
     speed_by_id,
 )
 
 __all__ = ["GRAVITY_OFF", "GRAVITY_CONSTANT", "GRAVITY_INTEGRATED", "GRAVITY_MODES",
-           "DROP_TOL", "CHEB_TOL", "drop_factors"]
+           "DROP_TOL", "CHEB_TOL", "SPLINE_CHEB_TOL", "drop_factors"]
 
 GRAVITY_OFF, GRAVITY_CONSTANT, GRAVITY_INTEGRATED = 0, 1, 2
 GRAVITY_MODES = {"integrated": GRAVITY_INTEGRATED, "constant": GRAVITY_CONSTANT}
@@ -60,18 +61,27 @@ _CH_NODES, _CH_CHEB, _CH_MONO = _cheb_tables(int(_CHEB_DEGREES.max()))
 DROP_TOL = 1e-15
 #: Bound of the last two Chebyshev coefficients of the lag part, relative to ``h(0)``.
 CHEB_TOL = 1e-14
+#: The same bound for the ``spline`` law: its lag is piecewise cubic (the deceleration's slope
+#: jumps at the knots), so the coefficients decay only algebraically and 1e-14 would always
+#: fall back to Gauss-Legendre (9x the cost of the likelihood); the lag part is ~1e-4 of
+#: ``h(0)``, so this bound leaves a relative error of the drop of ~1e-7 (a micrometre for a
+#: 10 m drop; ``tests/test_flexible.py`` checks it against the quadrature).
+SPLINE_CHEB_TOL = 1e-7
 _NG_MAX = 60
 
 
 @njit(cache=True)
 def _length_kink(model_id, kin):
-    """Model time before which ``L = v t`` exactly (linear/quadratic onset), else -inf."""
+    """Model time before which ``L = v t`` exactly (linear/quadratic onset, the spline's
+    first knot), else -inf."""
     if model_id == ID_LINEAR:
         return kin[2]
     if model_id == ID_QUADRATIC:
         return kin[3]
     if model_id == ID_CONSTANT:
         return np.inf
+    if model_id == ID_SPLINE:
+        return kin[1]
     return -np.inf
 
 
@@ -143,7 +153,8 @@ def _drop_setup(P, R, kin, model_id, tau_lo, tau_hi, gmode, ch_nodes, ch_cheb, c
                 for i in range(N + 1):
                     acc += ch_cheb[N, k, i] * vals[i]
                 coef[k] = acc
-            if abs(coef[N]) + abs(coef[N - 1]) < CHEB_TOL * h0:
+            tol = SPLINE_CHEB_TOL if model_id == ID_SPLINE else CHEB_TOL
+            if abs(coef[N]) + abs(coef[N - 1]) < tol * h0:
                 nd = N
                 break
         if nd < 0:

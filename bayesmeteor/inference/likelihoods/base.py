@@ -14,6 +14,31 @@ speed below escape, ...) it returns ``-inf`` and never raises. NaN is treated as
 
 Models are listed by name in :mod:`bayesmeteor.methods` (the one registry of methods and
 models), so the sampler and CLI never need to know them.
+
+Pointwise log-likelihood (the hook of model comparison, :mod:`bayesmeteor.inference.compare`)
+-------------------------------------------------------------------------------------------
+A model that can be compared by PSIS-LOO implements
+
+* ``log_likelihood_pointwise(thetas) -> {variable: array (n_draws, n_points)}``: the log
+  density of each measured point under each draw (rows of ``thetas``, ``param_names``
+  order), one value per point with every component of that point's measurement together (both
+  angular components of a line of sight; a model that also fits magnitudes returns them as a
+  second variable). The astrometric term is the variable :data:`POINTWISE_VAR`
+  (``"astrometry"``); over the points its values must sum to ``log_likelihood(theta)`` (plus
+  the other variables, if any). Compiled and batched (it runs on every posterior draw).
+* ``pointwise_coords() -> {"point": labels, ...}``: one label per point, the same for every
+  model of the same event: ``"<station id>:<frame index>"`` (the frame's index in the
+  station's arrays), so that models with different outlier masks are compared on the points
+  they share.
+* ``pointwise_data``: a tag saying what the astrometric values are the density of. Only
+  models with the same tag describe the same data and enter one comparison:
+  :data:`LOS_2D` (``"los-2d"``, both components of every line of sight, i.e. geometry and
+  timing: the kinematic models ``mpf-*``, ``flexible``; the ablation model when it adds the
+  hook); ``ip`` and ``los`` give one cross-track component per ray (``"ip-1d"``,
+  ``"los-1d"``), a density of other data.
+
+:func:`~bayesmeteor.inference.sampling.results.build_datatree` stores the values in the
+DataTree's ``log_likelihood`` group (dims ``chain, draw, point``), which ``arviz.loo`` reads.
 """
 
 from __future__ import annotations
@@ -34,7 +59,14 @@ __all__ = [
     "GaussianToyModel",
     "check_model",
     "DERIVED_NAMES",
+    "POINTWISE_VAR",
+    "LOS_2D",
 ]
+
+#: Name of the astrometric variable of the pointwise log-likelihood (module docstring).
+POINTWISE_VAR = "astrometry"
+#: Tag of a pointwise log-likelihood over both components of every line of sight.
+LOS_2D = "los-2d"
 
 #: Names (and units) of the derived variables that concrete meteor models compute for every
 #: draw; scripts rely on these names.
@@ -117,6 +149,20 @@ class Model(ABC):
         draw, each depending on its draw only, when :meth:`derived` is not per draw (e.g. it
         draws random speeds); None (the default): the rule uses :meth:`derived`."""
         return None
+
+    #: What :meth:`log_likelihood_pointwise` is the density of (module docstring); "" when the
+    #: model gives no pointwise values.
+    pointwise_data: str = ""
+
+    def log_likelihood_pointwise(self, thetas: np.ndarray) -> dict[str, np.ndarray]:
+        """Pointwise log-likelihood of every row of ``thetas`` (n, ndim): ``{variable: (n,
+        n_points)}`` (module docstring); empty (the default) when the model has none."""
+        return {}
+
+    def pointwise_coords(self) -> dict:
+        """Coordinates of the points of :meth:`log_likelihood_pointwise`: ``{"point": labels
+        (n_points,), other name: (n_points,)}``."""
+        return {}
 
     def observed_data(self) -> dict:
         """Arrays for the DataTree's ``observed_data`` group: ``{name: array}``,

@@ -52,9 +52,9 @@ import numpy as np
 from numba import njit
 
 from bayesmeteor.errors import ValidationError
-from bayesmeteor.inference.likelihoods.base import Model
+from bayesmeteor.inference.likelihoods.base import POINTWISE_VAR, Model
 from bayesmeteor.inference.likelihoods.derived import _gauss_total, _line, _sigmas, bent_point
-from bayesmeteor.inference.likelihoods.noise import DEFAULT_NU, student_t_loglike
+from bayesmeteor.inference.likelihoods.noise import DEFAULT_NU, _t_const, student_t_loglike
 from bayesmeteor.inference.priors import (
     HalfNormal,
     IsotropicDirection,
@@ -68,6 +68,7 @@ from bayesmeteor.inference.priors import (
 
 __all__ = ["RadiantPrior", "RayModel", "GeometricModel", "IPModel", "LOSModel", "line_of_theta",
            "los_residuals", "ip_residuals", "geometric_loglike", "geometric_loglike_many",
+           "geometric_pointwise_many",
            "prior_precision",
            "point_solution", "POINT_DEFAULTS"]
 
@@ -190,6 +191,40 @@ def geometric_loglike_many(thetas, kind, frame, S, u, e1, e2, dh, station, scale
     return out
 
 
+@njit(cache=True, error_model="numpy")
+def geometric_pointwise_many(thetas, kind, frame, S, u, e1, e2, dh, station, scale, i_sig,
+                             sig_fixed, family, nu):
+    """Pointwise log-likelihood (nd, n) of the geometric models: the log density of each
+    ray's residual (d = 1) under every row of ``thetas``; the sum over the rays is
+    :func:`geometric_loglike` (up to rounding); rows outside the support are -inf."""
+    nd = thetas.shape[0]
+    n = S.shape[0]
+    out = np.empty((nd, n))
+    c_g = -0.5 * math.log(2.0 * math.pi)
+    c_t = _t_const(nu, 1)
+    for i in range(nd):
+        sigma = _sigmas(thetas[i], i_sig, sig_fixed)
+        if sigma.shape[0] == 0:
+            out[i, :] = -np.inf
+            continue
+        P0, P1, P2, R0, R1, R2 = _line(thetas[i], frame)
+        for k in range(n):
+            X0, X1, X2, _, _ = bent_point(S, u, k, dh[k], P0, P1, P2, R0, R1, R2)
+            if kind == 0:
+                r = _angle(S, u, e1, e2, k, X0, X1, X2)
+            else:
+                r = _plane_angle(S, u, k, X0, X1, X2, R0, R1, R2)
+            s = sigma[station[k]] * scale[k]
+            if family == 0:
+                out[i, k] = c_g - math.log(s) - 0.5 * r * r / (s * s)
+            else:
+                out[i, k] = c_t - math.log(s) - 0.5 * (nu + 1.0) * math.log1p(r * r
+                                                                            / (nu * s * s))
+            if out[i, k] != out[i, k]:
+                out[i, k] = -np.inf
+    return out
+
+
 def line_of_theta(theta, frame) -> tuple[np.ndarray, np.ndarray]:
     """``(point, unit radiant)`` (GCRS, m) of ``theta[:4]`` in ``frame`` (4, 3)."""
     P0, P1, P2, R0, R1, R2 = _line(np.asarray(theta, float), frame)
@@ -279,6 +314,8 @@ class RayModel(Model):
         self.t = np.ascontiguousarray(rays.t[idx])
         self.t_raw = np.ascontiguousarray(rays.t_raw[idx])
         self.station = np.ascontiguousarray(rays.station[idx], dtype=np.int64)
+        starts = np.array([sl.start for sl in rays.slices], dtype=np.int64)
+        self.frame_index = idx - starts[self.station]
         self.dh = np.ascontiguousarray(gravity_drop[idx], dtype=float)
         self.offsets = np.asarray(rays.offsets, float).copy()
         m = len(self.station_ids)
@@ -363,6 +400,22 @@ class RayModel(Model):
             return np.asarray(self._loglike_many(th), dtype=float)
         except (ZeroDivisionError, ValueError, FloatingPointError):  # pathological row
             return np.array([self.log_likelihood(t) for t in th])
+
+    def log_likelihood_pointwise(self, thetas) -> dict[str, np.ndarray]:
+        """``{"astrometry": (n, n_points)}``: the log density of each used ray's residual under
+        every row of ``thetas`` (:meth:`_pointwise_many`; base module docstring)."""
+        th = np.ascontiguousarray(np.atleast_2d(thetas), dtype=np.float64)
+        if th.shape[1] != len(self.param_names):
+            raise ValidationError(f"thetas must have shape (n, {len(self.param_names)}), got "
+                                  f"{th.shape}")
+        return {POINTWISE_VAR: np.asarray(self._pointwise_many(th), dtype=float)}
+
+    def pointwise_coords(self) -> dict:
+        """``point`` labels ``"<station>:<frame index>"`` of the used rays, with the station id
+        (``point_station``) and frame index (``point_frame``) apart."""
+        sid = np.array([self.station_ids[j] for j in self.station], dtype=str)
+        return {"point": np.array([f"{s}:{i}" for s, i in zip(sid, self.frame_index)]),
+                "point_station": sid, "point_frame": np.asarray(self.frame_index, np.int64)}
 
     def sigmas(self, theta) -> np.ndarray:
         """Noise scales (M,) rad of ``theta`` (the fixed nominal ones if not sampled)."""
@@ -477,6 +530,9 @@ class RayModel(Model):
     def _loglike_many(self, thetas) -> np.ndarray:
         return np.array([self._loglike(t) for t in thetas])
 
+    def _pointwise_many(self, thetas) -> np.ndarray:
+        raise NotImplementedError
+
 
 # --------------------------------------------------------------------------- ip and los
 
@@ -581,6 +637,17 @@ class GeometricModel(RayModel):
                                       self.e2, self.dh, self.station, self.scale, self._i_sig,
                                       self._sig_fixed, self.family, self.nu,
                                       self._log_scale_sum * self.residual_dim)
+
+    def _pointwise_many(self, thetas):
+        return geometric_pointwise_many(thetas, self._kind, self.frame, self.S, self.u,
+                                        self.e1, self.e2, self.dh, self.station, self.scale,
+                                        self._i_sig, self._sig_fixed, self.family, self.nu)
+
+    @property
+    def pointwise_data(self) -> str:
+        """``"los-1d"`` / ``"ip-1d"``: one cross-track component per ray (base module
+        docstring): not comparable with the two-component kinematic models."""
+        return f"{self._method}-1d"
 
     def line(self, theta) -> tuple[np.ndarray, np.ndarray]:
         """``(point, unit radiant)`` of ``theta`` (GCRS)."""

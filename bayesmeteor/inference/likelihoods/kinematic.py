@@ -65,7 +65,7 @@ import numpy as np
 from numba import njit
 
 from bayesmeteor.errors import ValidationError
-from bayesmeteor.inference.likelihoods.base import DERIVED_NAMES
+from bayesmeteor.inference.likelihoods.base import DERIVED_NAMES, LOS_2D
 from bayesmeteor.inference.likelihoods.derived import (
     _gauss_total,
     _sigmas,
@@ -98,15 +98,15 @@ which meteors stop emitting light (~2-3 km/s), so it never cuts a real fireball'
 
 __all__ = ["MPFModel", "MPFConstModel", "MPFLinearModel", "MPFExpModel", "mpf_loglike",
            "mpf_loglike_packed", "mpf_loglike_packed_many", "pack_arrays", "phys_of_theta",
-           "lag_shape", "begin_states", "MPF_POINT_DEFAULTS", "offset_prior_window",
-           "OFFSET_PRIOR_MARGIN_S"]
+           "lag_shape", "begin_states", "mpf_pointwise_packed_many", "spline_decelerations",
+           "MPF_POINT_DEFAULTS", "offset_prior_window", "OFFSET_PRIOR_MARGIN_S"]
 
 MPF_POINT_DEFAULTS = {"min_convergence_deg": 0.0, "require_overlap": False,
                       "uncertainty": False}
 """Classical options changed for the MPF point solution of a posterior: narrow geometry and
 unresolvable offsets widen the posterior instead of raising."""
 
-KIN_CONST, KIN_LINEAR, KIN_EXP = 0, 1, 2
+KIN_CONST, KIN_LINEAR, KIN_EXP, KIN_SPLINE = 0, 1, 2, 3
 _KIN = {"constant": (KIN_CONST, ("v",), ("m/s",)),
         "linear": (KIN_LINEAR, ("v_mean", "lag", "t0"), ("m/s", "m", "s")),
         "exp": (KIN_EXP, ("v_mean", "lag", "ln_a2"), ("m/s", "m", "log(1/s)"))}
@@ -149,15 +149,47 @@ def lag_shape(kin_code, kappa, kaux):
 
 
 @njit(cache=True, error_model="numpy")
+def spline_decelerations(theta, kaux, out):
+    """Knot decelerations (m/s^2) of the flexible model (:mod:`.flexible`) into ``out`` (K,):
+    ``theta[6]`` is the ``lag`` (m, RMS of the lag about its line over the observed times) and
+    ``theta[7:6 + K]`` the random-walk innovations ``e_k`` of the shape; ``kaux = [K, step,
+    t_0, h, G (K x K), ...]`` with ``G`` the Gram matrix of the knots' unit lag residuals
+    (mean over the observed times). The shape ``u_k = exp(step r_k)`` (``r_0 = 0``, ``r_k =
+    r_{k-1} + e_k``) is scaled to the RMS ``lag``: ``a_k = lag u_k / sqrt(u G u)``."""
+    K = int(kaux[0])
+    r = 0.0
+    wmax = 0.0
+    out[0] = 0.0
+    for k in range(1, K):
+        r += kaux[1] * theta[6 + k]
+        out[k] = r
+        wmax = max(wmax, r)
+    for k in range(K):
+        out[k] = math.exp(out[k] - wmax)
+    q = 0.0
+    for j in range(K):
+        for k in range(K):
+            q += out[j] * kaux[4 + j * K + k] * out[k]
+    f = theta[6] / math.sqrt(q)
+    for k in range(K):
+        out[k] *= f
+
+
+@njit(cache=True, error_model="numpy")
 def phys_of_theta(theta, frame, kin_code, n_kin, kaux, free, dt_fixed):
     """The kernel's ``phys`` vector (:mod:`bayesmeteor.models.mpf`) of ``theta``;
     ``frame`` rows ``P_mpf, r0, e_east, e_north``; ``kaux`` the observed model times of
-    :func:`lag_shape`; ``free`` the stations whose offsets are ``theta[5 + n_kin:]``, the
-    others ``dt_fixed``. Decelerating models (module docstring): ``theta[5:8] = (v_mean, lag,
-    kappa)`` with ``kappa = t0`` (linear) or ``ln a2`` (exp) give ``a1 = lag / rho``,
-    ``v = v_mean + a1 beta`` and the position shifted by ``-a1 (alpha - beta mean) R``, so
-    that over the observed times the path is the line ``(position, v_mean)`` plus
-    ``lag`` times a unit-RMS residual shape."""
+    :func:`lag_shape` (the spline's constants for ``KIN_SPLINE``); ``free`` the stations whose
+    offsets follow the kinematic parameters of ``theta``, the others ``dt_fixed``. Decelerating
+    models (module docstring): ``theta[5:8] = (v_mean, lag, kappa)`` with ``kappa = t0``
+    (linear) or ``ln a2`` (exp) give ``a1 = lag / rho``, ``v = v_mean + a1 beta`` and the
+    position shifted by ``-a1 (alpha - beta mean) R``, so that over the observed times the
+    path is the line ``(position, v_mean)`` plus ``lag`` times a unit-RMS residual shape.
+    The flexible model (``KIN_SPLINE``, :mod:`.flexible`): ``theta[5:6 + K] = (v_mean,
+    lag, e_1..e_{K-1})`` give the knot decelerations ``a_k`` (:func:`spline_decelerations`),
+    ``v = v_mean + sum a_k beta_k`` and the shift ``-sum a_k c_k R`` (the lines ``c_k + beta_k
+    tau`` of the unit lags of the knots, in ``kaux``); the kernel's kinematics are ``(v, t_0,
+    h, a_0..a_{K-1})`` (``n_kin = K + 3``)."""
     M = dt_fixed.shape[0]
     phys = np.empty(6 + n_kin + M)
     xi, eta, x, y, z = theta[0], theta[1], theta[2], theta[3], theta[4]
@@ -169,8 +201,27 @@ def phys_of_theta(theta, frame, kin_code, n_kin, kaux, free, dt_fixed):
     rn = math.sqrt(rn)
     for i in range(3):
         phys[3 + i] /= rn
-    for i in range(n_kin):
-        phys[6 + i] = theta[5 + i]
+    n_theta = n_kin
+    if kin_code == KIN_SPLINE:
+        K = n_kin - 3
+        n_theta = K + 1
+        a = np.empty(K)
+        spline_decelerations(theta, kaux, a)
+        v = theta[5]
+        h = 0.0
+        o = 4 + K * K
+        for k in range(K):
+            h += a[k] * kaux[o + k]
+            v += a[k] * kaux[o + K + k]
+            phys[9 + k] = a[k]
+        phys[6] = v
+        phys[7] = kaux[2]
+        phys[8] = kaux[3]
+        for i in range(3):
+            phys[i] -= h * phys[3 + i]
+    else:
+        for i in range(n_kin):
+            phys[6 + i] = theta[5 + i]
     if kin_code == KIN_LINEAR or kin_code == KIN_EXP:
         kappa = theta[7] if kin_code == KIN_LINEAR else math.exp(theta[7])
         c, beta, rho = lag_shape(kin_code, kappa, kaux)
@@ -184,7 +235,7 @@ def phys_of_theta(theta, frame, kin_code, n_kin, kaux, free, dt_fixed):
     for j in range(M):
         phys[6 + n_kin + j] = dt_fixed[j]
     for i in range(free.shape[0]):
-        phys[6 + n_kin + free[i]] = theta[5 + n_kin + i]
+        phys[6 + n_kin + free[i]] = theta[5 + n_theta + i]
     return phys
 
 
@@ -229,15 +280,13 @@ def pack_arrays(frame, kin_code, n_kin, kaux, free, dt_fixed, model_id, t_ref, t
 
 
 @njit(cache=True, error_model="numpy")
-def mpf_loglike_packed(theta, fl, it):
-    """:func:`mpf_loglike` on the arrays of :func:`pack_arrays`, through the lean residual
-    kernel :func:`~bayesmeteor.models.mpf.mpf_sq_residuals` (the same model and
-    angles as :func:`~bayesmeteor.models.mpf.mpf_evaluate`) and the per-station noise
-    sums (Gaussian as :func:`~.derived.noise_loglike`; Student-t as
-    :func:`~.noise.student_t_loglike`, d = 2)."""
+def _packed_sq(theta, fl, it, q):
+    """The squared weighted residuals (rad^2) of ``theta`` into ``q`` (n,) from the arrays of
+    :func:`pack_arrays`; returns the noise scales (M,), empty where ``theta`` is outside the
+    support (a non-positive scale, a non-finite ``phys``)."""
     kin_code, n_kin, model_id, gmode = it[0], it[1], it[2], it[3]
-    family, i_sig, n, M, nf, nka = it[4], it[5], it[6], it[7], it[8], it[9]
-    t_ref, era0, rate, gm, gfactor, nu, lss = (fl[1], fl[2], fl[3], fl[4], fl[5], fl[6], fl[7])
+    i_sig, n, M, nf, nka = it[5], it[6], it[7], it[8], it[9]
+    t_ref, era0, rate, gm, gfactor = fl[1], fl[2], fl[3], fl[4], fl[5]
     o = _NF
     frame = fl[o:o + 12].reshape((4, 3))
     o += 12
@@ -251,7 +300,6 @@ def mpf_loglike_packed(theta, fl, it):
     o += 3 * M
     t_raw = fl[o:o + n]
     weight = fl[o + n:o + 2 * n]
-    scale = fl[o + 2 * n:o + 3 * n]
     cos_b = fl[o + 3 * n:o + 4 * n]
     sin_b = fl[o + 4 * n:o + 5 * n]
     o += 5 * n
@@ -265,14 +313,38 @@ def mpf_loglike_packed(theta, fl, it):
     efix = it[_NI + nf + n:_NI + nf + 2 * n]
     sigma = _sigmas(theta, i_sig, sig_fixed)
     if sigma.shape[0] == 0:
-        return -np.inf
+        return sigma
     phys = phys_of_theta(theta, frame, kin_code, n_kin, kaux, free, dt_fixed)
     for i in range(phys.shape[0]):
         if not math.isfinite(phys[i]):
-            return -np.inf
-    q = np.empty(n)
+            return np.empty(0)
     mpf_sq_residuals(phys, model_id, n_kin, t_ref, t_raw, station, itrs, u, e1, e2, efix,
                      weight, c2i, pom, era0, rate, gm, gfactor, gmode, cos_b, sin_b, q)
+    return sigma
+
+
+@njit(cache=True, error_model="numpy")
+def _packed_points(fl, it):
+    """``(station (n,), scale (n,))`` of the arrays of :func:`pack_arrays`."""
+    n, M, nf = it[6], it[7], it[8]
+    o = _NF + 12 + 2 * M + 18 + 3 * M
+    return it[_NI + nf:_NI + nf + n], fl[o + 2 * n:o + 3 * n]
+
+
+@njit(cache=True, error_model="numpy")
+def mpf_loglike_packed(theta, fl, it):
+    """:func:`mpf_loglike` on the arrays of :func:`pack_arrays`, through the lean residual
+    kernel :func:`~bayesmeteor.models.mpf.mpf_sq_residuals` (the same model and
+    angles as :func:`~bayesmeteor.models.mpf.mpf_evaluate`) and the per-station noise
+    sums (Gaussian as :func:`~.derived.noise_loglike`; Student-t as
+    :func:`~.noise.student_t_loglike`, d = 2)."""
+    family, n, M = it[4], it[6], it[7]
+    nu, lss = fl[6], fl[7]
+    q = np.empty(n)
+    sigma = _packed_sq(theta, fl, it, q)
+    if sigma.shape[0] == 0:
+        return -np.inf
+    station, scale = _packed_points(fl, it)
     if family == 0:
         Q = np.zeros(M)
         cnt = np.zeros(M)
@@ -294,6 +366,41 @@ def mpf_loglike_packed_many(thetas, fl, it):
     out = np.empty(thetas.shape[0])
     for i in range(thetas.shape[0]):
         out[i] = mpf_loglike_packed(thetas[i], fl, it)
+    return out
+
+
+@njit(cache=True, error_model="numpy")
+def mpf_pointwise_packed_many(thetas, fl, it):
+    """Pointwise log-likelihood (nd, n) of every row of ``thetas``: the log density of each
+    point's two residual components (d = 2), whose sum over the points is
+    :func:`mpf_loglike_packed` (up to rounding); rows outside the support are -inf."""
+    family, n, M = it[4], it[6], it[7]
+    nu = fl[6]
+    station, scale = _packed_points(fl, it)
+    nd = thetas.shape[0]
+    out = np.empty((nd, n))
+    q = np.empty(n)
+    c = -math.log(2.0 * math.pi) if family == 0 else _t_const(nu, 2)
+    ls = np.empty(n)
+    inv2 = np.empty(n)
+    for k in range(n):
+        ls[k] = c - 2.0 * math.log(scale[k])
+        inv2[k] = 1.0 / (scale[k] * scale[k])
+    lsig = np.empty(M)
+    for i in range(nd):
+        sigma = _packed_sq(thetas[i], fl, it, q)
+        if sigma.shape[0] == 0:
+            out[i, :] = -np.inf
+            continue
+        for j in range(M):
+            lsig[j] = 2.0 * math.log(sigma[j])
+        for k in range(n):
+            j = station[k]
+            z = q[k] * inv2[k] / (sigma[j] * sigma[j])
+            if family == 0:
+                out[i, k] = ls[k] - lsig[j] - 0.5 * z
+            else:
+                out[i, k] = ls[k] - lsig[j] - 0.5 * (nu + 2.0) * math.log1p(z / nu)
     return out
 
 
@@ -352,14 +459,24 @@ class MPFModel(RayModel):
 
     def __init__(self, event, *, point=None, solver_options=None, v_bounds=None,
                  decel_max=None, **options):
+        self._check_options(options)
+        sol = point if point is not None else self.compute_point(event, solver_options)
+        self.v_bounds = v_bounds
+        self.decel_max = decel_max
+        self._setup_mpf(event, sol, options)
+
+    def _check_options(self, options):
         bad = sorted(set(options) - set(RayModel.OPTIONS))
         if bad:
-            raise ValidationError(f"unknown {self._method} model option(s) {bad}; known: "
+            raise ValidationError(f"unknown {self.name} model option(s) {bad}; known: "
                                   f"{sorted(self.OPTIONS)}")
-        sol = point if point is not None else self.compute_point(event, solver_options)
+
+    def _setup_mpf(self, event, sol, options):
+        """Rays, kernel arrays, frame, start and packed arrays around the MPF solution ``sol``;
+        the kinematic law comes from :meth:`_kinematic_law` and :meth:`_kinematic_start`."""
         mp = sol.extra.get("mpf")
         if mp is None or mp.get("model") != MPF_METHODS[self._method]:
-            raise ValidationError(f"the point solution of a {self._method!r} posterior must be "
+            raise ValidationError(f"the point solution of a {self.name!r} posterior must be "
                                   f"a {self._method!r} Solution")
         self.point = sol
         from bayesmeteor.models.rays import build_rays
@@ -370,10 +487,12 @@ class MPFModel(RayModel):
         rays = build_rays(event, dt_all, used=used)
         self._setup_rays(event, rays, used, np.zeros(used.size), **options)
         opts = sol.options
-        self.kin_model = get_model(MPF_METHODS[self._method])
-        self.kin_code, kin_names, kin_units = _KIN[self.kin_model.name]
-        self.n_kin = self.kin_model.n_params
         self.t_ref = float(mp["t_ref_s"])
+        tau = self.t - self.t_ref
+        self.tau_range = (float(tau.min()), float(tau.max()))
+        self.span = max(self.tau_range[1] - self.tau_range[0], 1e-3)
+        self.kin_model, self.kin_code, kin_names, kin_units = self._kinematic_law()
+        self.n_kin = self.kin_model.n_params
         gf = float(opts.get("gravity_factor", 1.0)) if opts.get("gravity", True) else 0.0
         self.data = MPFData.from_rays(event, rays, self.rows, self.kin_model, self.t_ref,
                                       gravity_factor=gf,
@@ -382,52 +501,23 @@ class MPFModel(RayModel):
         self.free = np.array([ids.index(n[3:]) for n in mp["names"] if n.startswith("dt_")],
                              dtype=np.int64)
         self.dt_fixed = np.ascontiguousarray(dt_all, dtype=float)
-        tau = self.t - self.t_ref
-        self.tau_range = (float(tau.min()), float(tau.max()))
-        self.span = max(self.tau_range[1] - self.tau_range[0], 1e-3)
-        self.ln_a2_range = (math.log(0.1 / self.span), math.log(50.0 / self.span))
-        # the observed model times of the lag shape (fixed: the point solution's offsets)
-        self.kaux = np.ascontiguousarray(np.concatenate(
-            [[tau.mean(), max(float(np.sum((tau - tau.mean()) ** 2)), 1e-300)], tau]))
         P0 = np.asarray(mp["position_ref_gcrs_m"], float)
         r0 = np.asarray(mp["radiant_ref_gcrs"], float)
         basis = tangent_basis(r0)
         self.frame = np.ascontiguousarray(np.stack([P0, basis[0], basis[1], basis[2]]))
-        k = mp["kinematics"]
-        z0 = 0.0
-        if self.kin_code == KIN_CONST:
-            kin0 = [k["v_m_s"]]
-        else:
-            if self.kin_code == KIN_LINEAR:
-                v, a1, kappa = k["v_m_s"], max(k["a1_m_s2"], 0.0), k["t0_model_s"]
-            else:
-                v, a1, kappa = k["v_inf_m_s"], max(k["a1_m"], 0.0), k["a2_s"]
-            c, beta, rho = lag_shape(self.kin_code, kappa, self.kaux)
-            # the same path over the observed times (an onset before the first frame is the
-            # same line plus parabola), then the shape parameter into its prior's range
-            kin0 = [v - a1 * beta, a1 * rho, kappa]
-            z0 = a1 * c
-            if self.kin_code == KIN_LINEAR:
-                # an onset within 1e-4 s of the last time leaves no room for the Laplace
-                # start's differences (no lag shape beyond it)
-                lo, hi = self.tau_range
-                kin0[2] = min(max(kappa, lo), hi - 1e-4) if rho > 0 else 0.5 * (lo + hi)
-            else:
-                lo, hi = self.ln_a2_range
-                kin0[2] = min(max(math.log(max(kappa, 1e-300)), lo), hi)
+        self.kaux, kin0, z0 = self._kinematic_start(mp["kinematics"], tau)
         self._core0 = np.concatenate([np.zeros(5), kin0, dt_all[self.free]])
         self._core0[4] = z0          # z of the observed path's line (see phys_of_theta)
         self._core_names = ("xi", "eta", "x", "y", "z") + kin_names + tuple(
             f"dt_{ids[j]}" for j in self.free)
         self._core_units = ("rad", "rad", "m", "m", "m") + kin_units + ("s",) * self.free.size
         self.max_toffset = offset_prior_window(sol, dt_all[self.free])
-        self.v_bounds = v_bounds
-        self.decel_max = decel_max
         self.height_m = float(np.linalg.norm(P0) - R_EARTH_MEAN_M)
         jb = ids.index(sol.begin["station"])
         self.begin_station = jb
         self.t_raw_begin = float(self.t_raw[self.station == jb][0])
         self.t_begin_point = self.t_raw_begin + float(dt_all[jb])
+        self._before_noise()
         self._finish_noise()
         d = self.data
         self._args = (self.frame, self.kin_code, self.n_kin, self.kaux, self.free,
@@ -436,6 +526,43 @@ class MPFModel(RayModel):
                       d.gfactor, d.gmode)
         self._packed = pack_arrays(*self._args, self._i_sig, self._sig_fixed, self.scale,
                                    self.family, self.nu, self._log_scale_sum * 2.0)
+
+    def _before_noise(self):
+        """Hook: refine the start ``_core0`` before the noise scales are set (no-op)."""
+
+    def _kinematic_law(self):
+        """``(KinematicModel, kin_code, kinematic parameter names, units)`` of the model."""
+        law = get_model(MPF_METHODS[self._method])
+        return (law,) + _KIN[law.name]
+
+    def _kinematic_start(self, k, tau):
+        """``(kaux, kinematic start, z start)`` from the point solution's kinematics ``k``
+        (its ``extra["mpf"]["kinematics"]``) and the observed model times ``tau`` (s)."""
+        self.ln_a2_range = (math.log(0.1 / self.span), math.log(50.0 / self.span))
+        # the observed model times of the lag shape (fixed: the point solution's offsets)
+        kaux = np.ascontiguousarray(np.concatenate(
+            [[tau.mean(), max(float(np.sum((tau - tau.mean()) ** 2)), 1e-300)], tau]))
+        z0 = 0.0
+        if self.kin_code == KIN_CONST:
+            return kaux, [k["v_m_s"]], z0
+        if self.kin_code == KIN_LINEAR:
+            v, a1, kappa = k["v_m_s"], max(k["a1_m_s2"], 0.0), k["t0_model_s"]
+        else:
+            v, a1, kappa = k["v_inf_m_s"], max(k["a1_m"], 0.0), k["a2_s"]
+        c, beta, rho = lag_shape(self.kin_code, kappa, kaux)
+        # the same path over the observed times (an onset before the first frame is the
+        # same line plus parabola), then the shape parameter into its prior's range
+        kin0 = [v - a1 * beta, a1 * rho, kappa]
+        z0 = a1 * c
+        if self.kin_code == KIN_LINEAR:
+            # an onset within 1e-4 s of the last time leaves no room for the Laplace
+            # start's differences (no lag shape beyond it)
+            lo, hi = self.tau_range
+            kin0[2] = min(max(kappa, lo), hi - 1e-4) if rho > 0 else 0.5 * (lo + hi)
+        else:
+            lo, hi = self.ln_a2_range
+            kin0[2] = min(max(math.log(max(kappa, 1e-300)), lo), hi)
+        return kaux, kin0, z0
 
     # point solution
     @classmethod
@@ -482,7 +609,7 @@ class MPFModel(RayModel):
             # fireball), which bounds only the speed before the atmosphere
             lo = V_MIN_DECELERATED_M_S
         out[vname] = speed_prior(self.height_m, lo=lo, hi=hi, name=vname)
-        if self.kin_code != KIN_CONST:
+        if self.kin_code in (KIN_LINEAR, KIN_EXP):
             out["lag"] = Uniform(0.0, self.lag_max)
             if self.kin_code == KIN_LINEAR:
                 out["t0"] = Uniform(*self.tau_range)
@@ -510,6 +637,11 @@ class MPFModel(RayModel):
 
     def _loglike_many(self, thetas):
         return mpf_loglike_packed_many(thetas, *self._packed)
+
+    pointwise_data = LOS_2D
+
+    def _pointwise_many(self, thetas):
+        return mpf_pointwise_packed_many(thetas, *self._packed)
 
     def _loglike_reference(self, theta):
         """:func:`mpf_loglike` (the full kernel with its residual vectors): the value of

@@ -48,10 +48,12 @@ __all__ = [
 
 
 def sample_model(model, priors=None, *, seed=None, derived: bool = True,
-                 save_warmup: bool = False, attrs: dict | None = None, **options):
+                 save_warmup: bool = False, attrs: dict | None = None, pointwise: bool = True,
+                 **options):
     """Sample ``model``'s posterior (``priors`` or the model's defaults) and return the ArviZ
     DataTree. ``options`` go to :func:`run_emcee` (``n_walkers``, ``moves``, ``max_steps``,
-    ``backend``, ``n_ensembles``, ...); ``derived``/``save_warmup``/``attrs`` to
+    ``backend``, ``n_ensembles``, ...); ``derived``/``save_warmup``/``attrs``/``pointwise`` to
     :func:`build_datatree`."""
     result = run_emcee(model, priors=priors, seed=seed, **options)
-    return build_datatree(result, derived=derived, save_warmup=save_warmup, attrs=attrs)
+    return build_datatree(result, derived=derived, save_warmup=save_warmup, attrs=attrs,
+                          pointwise=pointwise)

@@ -13,6 +13,14 @@ Layout of :func:`build_datatree`
   ``acceptance_fraction`` (chain); ``tau``, ``n_over_tau``, ``ess_bulk``, ``ess_tail``,
   ``ess_tau`` and, with several ensembles, ``rhat_ensembles`` (param); ``tau_history``
   (check, param).
+* ``log_likelihood`` (models with the pointwise hook, unless ``pointwise=False``): the
+  log-likelihood of every measured point under the posterior draws (every k-th step, at most
+  :data:`POINTWISE_MAX_DRAWS` draws, :func:`pointwise_slice`), one variable per data term
+  (``astrometry``: both components of a point's line of sight together), dims ``(chain, draw,
+  point)`` with the ``point`` labels ``"<station>:<frame index>"`` (and ``point_station``,
+  ``point_frame``); attribute ``pointwise_data`` (what the values are the density of:
+  :mod:`bayesmeteor.inference.likelihoods.base`). ``arviz.loo`` reads it. Memory: 8 bytes per
+  draw and point (20000 draws x 40 points: 6.4 MB).
 * ``observed_data`` / ``constant_data``: the model's hooks.
 * root attributes: bayesmeteor version, model name, parameter names and units, priors (JSON),
   seed and seed entropy, moves, walkers, ensembles, n_steps, burn_in, thin, converged (0/1),
@@ -36,6 +44,8 @@ from bayesmeteor.errors import ValidationError
 
 __all__ = [
     "build_datatree",
+    "pointwise_slice",
+    "POINTWISE_MAX_DRAWS",
     "summary",
     "format_summary",
     "radiant_offsets",
@@ -145,11 +155,71 @@ def _posterior_dataset(result, sl, model, derived, units):
     return ds
 
 
+POINTWISE_MAX_DRAWS = 20_000
+"""``pointwise=True`` keeps every k-th step of the posterior in the ``log_likelihood`` group, k
+the smallest giving at most this many draws (walkers x steps): PSIS-LOO's precision follows
+the effective sample size (~1000-3000 here), which thinning by a fraction of tau keeps."""
+
+
+def pointwise_slice(result, post_sl, pointwise) -> slice | None:
+    """The chain steps of the ``log_likelihood`` group: ``pointwise`` True (every k-th step of
+    the posterior ``post_sl``, at most :data:`POINTWISE_MAX_DRAWS` draws), an int k >= 1 (every
+    k-th), or False/0 (none)."""
+    if pointwise is False or pointwise is None:
+        return None
+    steps = np.arange(result.chain.shape[1])[post_sl]
+    if not steps.size:
+        return None
+    if pointwise is True:
+        n_chain = result.chain.shape[0] * result.chain.shape[2]
+        k = max(1, math.ceil(steps.size * n_chain / POINTWISE_MAX_DRAWS))
+    else:
+        if isinstance(pointwise, float) and not pointwise.is_integer():
+            raise ValidationError(f"pointwise = {pointwise!r}: use True, False or a thinning "
+                                  "factor >= 1")
+        k = int(pointwise)
+        if k < 1:
+            return None
+    # the last steps kept, so that the group ends where the posterior does
+    start = int(steps[0] + (steps.size - 1) % k * (post_sl.step or 1))
+    return slice(start, None, k * (post_sl.step or 1))
+
+
+def _pointwise_dataset(result, sl, model) -> xr.Dataset | None:
+    """The ``log_likelihood`` group: the model's pointwise hook on the draws ``sl``."""
+    chain = result.chain[:, sl]
+    n_ens, n_t, n_w, ndim = chain.shape
+    if not n_t:
+        return None
+    values = model.log_likelihood_pointwise(_by_chain(chain).reshape(-1, ndim))
+    if not values:
+        return None
+    coords = dict(model.pointwise_coords() or {})
+    steps = np.arange(result.chain.shape[1])[sl]
+    data = {}
+    for name, arr in values.items():
+        arr = np.asarray(arr, dtype=float)
+        if arr.ndim != 2 or arr.shape[0] != n_ens * n_w * n_t:
+            raise ValidationError(f"log_likelihood_pointwise()[{name!r}] has shape {arr.shape};"
+                                  f" expected ({n_ens * n_w * n_t}, n_points)")
+        data[name] = (("chain", "draw", "point"), arr.reshape(n_ens * n_w, n_t, -1))
+    pc = {}
+    if "point" in coords:
+        pc["point"] = np.asarray(coords.pop("point"))
+    pc |= {k: ("point", np.asarray(v)) for k, v in coords.items()}
+    ds = xr.Dataset(data, coords=_chain_coords(n_ens, n_w, steps) | pc)
+    ds.attrs.update(_group_attrs() | {"pointwise_data": str(getattr(model, "pointwise_data",
+                                                                     ""))})
+    return ds
+
+
 def build_datatree(result, model=None, *, derived: bool = True, save_warmup: bool = False,
-                   attrs: dict | None = None) -> xr.DataTree:
+                   attrs: dict | None = None, pointwise: bool | int = True) -> xr.DataTree:
     """Assemble the DataTree of a :class:`~bayesmeteor.inference.sampling.SamplingResult` (layout in
     the module docstring). ``model`` defaults to ``result.model``; ``derived=False`` skips the
-    model's ``derived()`` hook; ``attrs`` are added to the root attributes."""
+    model's ``derived()`` hook; ``pointwise`` sets the ``log_likelihood`` group's draws
+    (:func:`pointwise_slice`: True thinned to at most :data:`POINTWISE_MAX_DRAWS`, an int
+    thinning factor, False none); ``attrs`` are added to the root attributes."""
     model = model if model is not None else result.model
     d = result.diagnostics
     units = tuple(result.param_units) or ("",) * len(result.param_names)
@@ -175,6 +245,11 @@ def build_datatree(result, model=None, *, derived: bool = True, save_warmup: boo
     ss.attrs.update(_group_attrs() | d.to_attrs())
     groups["sample_stats"] = ss
 
+    ll_sl = pointwise_slice(result, post_sl, pointwise) if model is not None else None
+    if ll_sl is not None:
+        ll = _pointwise_dataset(result, ll_sl, model)
+        if ll is not None:
+            groups["log_likelihood"] = ll
     if model is not None:
         obs, const = model.observed_data(), model.constant_data()
         if obs:
@@ -239,7 +314,8 @@ def _is_circular(da, name, circular):
     return name in CIRCULAR_DEFAULT
 
 
-def summary(dt: xr.DataTree, var_names=None, *, probs=(0.68, 0.95), circular=None) -> dict:
+def summary(dt: xr.DataTree, var_names=None, *, probs=(0.68, 0.95), circular=None,
+            ess: bool = True) -> dict:
     """Posterior summary per scalar variable: median, mean, sd, equal-tailed credible intervals
     (``ci_68`` and ``ci_95`` by default), units, bulk ESS (arviz_stats' rank-normalised
     estimator, :mod:`.fastdiag`; walkers as chains); plus the covariance of the geocentric
@@ -249,7 +325,7 @@ def summary(dt: xr.DataTree, var_names=None, *, probs=(0.68, 0.95), circular=Non
     unwrapped around their circular mean before the quantiles: the median is reported in
     [0, 360) and the interval ends are *not* wrapped, so ``lo <= median <= hi`` always (take
     ``% 360`` for display). NaN draws (e.g. no orbit) are ignored and counted in
-    ``valid_fraction``.
+    ``valid_fraction``. ``ess=False`` skips the ESS (the costly part on long chains).
     """
     from bayesmeteor.inference.sampling.fastdiag import ess_bulk
 
@@ -285,7 +361,7 @@ def summary(dt: xr.DataTree, var_names=None, *, probs=(0.68, 0.95), circular=Non
             q = q - med + entry["median"]
         for k, p in enumerate(probs):
             entry[f"ci_{100 * p:g}"] = [float(q[2 * k]), float(q[2 * k + 1])]
-        if x.shape[1] >= 4 and ok.all():
+        if ess and x.shape[1] >= 4 and ok.all():
             xe = unwrap_deg(x, _circular_center(vals)) if circ else x
             entry["ess_bulk"] = ess_bulk(xe)
         out[name] = entry
