@@ -44,6 +44,12 @@ __all__ = [
     "ray_angles",
     "bent_residuals",
     "line_residuals",
+    "cheb_value",
+    "GRAVITY_OFF",
+    "GRAVITY_CLOSED",
+    "GRAVITY_INTEGRATED",
+    "gravity_drops",
+    "station_lengths",
 ]
 
 GM_EARTH = 3.986004418e14
@@ -315,3 +321,98 @@ def line_residuals(S, u, e1, e2, t, weight, P0, R, gm, r0, vz, factor):
         res[k, 0] *= weight[k]
         res[k, 1] *= weight[k]
     return res
+
+
+# ------------------------------------------------------------------ length models and drops
+
+GRAVITY_OFF, GRAVITY_CLOSED, GRAVITY_INTEGRATED = 0, 1, 2
+"""Drop models of :func:`gravity_drops` (``gpar[0]``): none, the closed forms of
+:func:`gravity_drop`, the integrated two-body drop along a Chebyshev length model."""
+
+_GL_X, _GL_W = np.polynomial.legendre.leggauss(16)
+
+
+@njit(cache=True)
+def cheb_value(x, c):
+    """Chebyshev series ``sum c_i T_i(x)`` at scalar ``x`` (Clenshaw, as ``numpy``'s
+    ``chebval``)."""
+    n = c.shape[0]
+    if n == 1:
+        return c[0]
+    if n == 2:
+        return c[0] + c[1] * x
+    x2 = 2.0 * x
+    c0 = c[n - 2]
+    c1 = c[n - 1]
+    for i in range(3, n + 1):
+        tmp = c0
+        c0 = c[n - i] - c1
+        c1 = tmp + c1 * x2
+    return c0 + c1 * x
+
+
+@njit(cache=True)
+def _rho(tt, coef, centre, half, L0, point, radiant):
+    L = cheb_value((tt - centre) / half, coef) - L0
+    x0 = point[0] - L * radiant[0]
+    x1 = point[1] - L * radiant[1]
+    x2 = point[2] - L * radiant[2]
+    return math.sqrt(x0 * x0 + x1 * x1 + x2 * x2)
+
+
+@njit(cache=True)
+def gravity_drops(t, gpar, gcoef, gpoint, gradiant):
+    """Drop magnitudes (n,), m, at corrected times ``t`` (n,), s, of the drop model packed by
+    :meth:`bayesmeteor.models.rays.Gravity.kernel_args`: ``gpar = (model, factor, t0, gm, r0,
+    vz, centre, half_span)``; for :data:`GRAVITY_INTEGRATED` the length model's Chebyshev
+    coefficients ``gcoef`` and the tangent point and direction ``gpoint``, ``gradiant``
+    (16-point Gauss-Legendre, as ``Gravity``'s integrated model)."""
+    n = t.shape[0]
+    mode = int(gpar[0])
+    factor, t0, gm = gpar[1], gpar[2], gpar[3]
+    if mode == GRAVITY_OFF or factor == 0.0:
+        return np.zeros(n)
+    if mode == GRAVITY_CLOSED:
+        tt = np.empty(n)
+        for k in range(n):
+            tt[k] = t[k] - t0
+        out = gravity_drop(tt, gm, gpar[4], gpar[5])
+        for k in range(n):
+            out[k] *= factor
+        return out
+    centre, half = gpar[6], gpar[7]
+    L0 = cheb_value((t0 - centre) / half, gcoef)
+    out = np.empty(n)
+    for k in range(n):
+        tau = t[k] - t0
+        acc = 0.0
+        for i in range(_GL_X.shape[0]):
+            node = t0 + 0.5 * tau * (_GL_X[i] + 1.0)
+            r = _rho(node, gcoef, centre, half, L0, gpoint, gradiant)
+            acc += _GL_W[i] * (t[k] - node) / (r * r * r)
+        out[k] = factor * gm * _rho(t[k], gcoef, centre, half, L0, gpoint, gradiant) * (
+            0.5 * tau * acc)
+    return out
+
+
+@njit(cache=True)
+def station_lengths(t_raw, r_itrs, u, los_itrs, azalt, dt, c2i_t, pom_t, era0, rate, P0, R,
+                    gpar, gcoef, gpoint, gradiant):
+    """Model lengths ``-tau`` (n,), m, of one station's rays on the bent line ``P0, R`` with
+    its clock corrected by ``dt`` (s): the station (ITRS ``r_itrs`` (n, 3)) moved to the times
+    ``t_raw + dt`` and, when ``azalt``, its Earth-fixed lines of sight ``los_itrs`` (n, 3)
+    rotated with it (else the GCRS ``u`` (n, 3) are used); the drop of the packed gravity
+    model (:func:`gravity_drops`) at those times."""
+    n = t_raw.shape[0]
+    t = np.empty(n)
+    for k in range(n):
+        t[k] = t_raw[k] + dt
+    S = site_positions(r_itrs, t, c2i_t, pom_t, era0, rate)
+    if azalt:
+        u = site_positions(los_itrs, t, c2i_t, pom_t, era0, rate)
+    dh = gravity_drops(t, gpar, gcoef, gpoint, gradiant)
+    tau = bent_points(S, u, dh, P0, R)[1]
+    out = np.empty(n)
+    for k in range(n):
+        out[k] = -tau[k]
+    return out

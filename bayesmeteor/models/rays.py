@@ -13,7 +13,6 @@ from __future__ import annotations
 from dataclasses import dataclass, replace
 
 import numpy as np
-from numpy.polynomial import chebyshev
 
 from bayesmeteor.errors import ValidationError
 from bayesmeteor.models import kernels
@@ -44,7 +43,6 @@ class Line:
         return Line(self.point + tau * self.radiant, self.radiant)
 
 
-_GL_X, _GL_W = np.polynomial.legendre.leggauss(16)
 GRAVITY_MODELS = ("integrated", "constant", "inverse_square")
 
 
@@ -88,30 +86,33 @@ class Gravity:
         return self.factor != 0.0
 
     def drop(self, t) -> np.ndarray:
-        """Drop magnitudes (m) at corrected times ``t`` (n,), scaled by ``factor``."""
+        """Drop magnitudes (m) at corrected times ``t`` (n,), scaled by ``factor`` (the
+        :func:`~bayesmeteor.models.kernels.gravity_drops` kernel)."""
         t = np.ascontiguousarray(t, dtype=float)
         if self.factor == 0.0:
             return np.zeros(t.shape)
-        if self.model == "integrated" and self.length is not None:
-            return self.factor * self._integrated(t)
+        return kernels.gravity_drops(t.reshape(-1), *self.kernel_args()).reshape(t.shape)
+
+    def kernel_args(self) -> tuple:
+        """``(gpar, gcoef, gpoint, gradiant)``: this drop model packed for the kernels
+        (:func:`bayesmeteor.models.kernels.gravity_drops`)."""
         vz = self.vz if self.model == "inverse_square" else 0.0
-        return self.factor * kernels.gravity_drop(t - self.t0, self.gm, self.r0, vz)
-
-    def _integrated(self, t: np.ndarray) -> np.ndarray:
-        coef, centre, half = self.length
-        L0 = chebyshev.chebval((self.t0 - centre) / half, coef)
-
-        def rho(tt):
-            L = chebyshev.chebval((tt - centre) / half, coef) - L0
-            x = self.point - L[..., None] * self.radiant
-            return np.sqrt(np.sum(x * x, axis=-1))
-
-        tau = t - self.t0
-        nodes = self.t0 + 0.5 * tau[:, None] * (_GL_X[None, :] + 1.0)     # (n, 16)
-        integral = 0.5 * tau * np.sum(_GL_W * (t[:, None] - nodes) / rho(nodes) ** 3, axis=1)
-        return self.gm * rho(t) * integral
+        gpar = np.array([kernels.GRAVITY_CLOSED, self.factor, self.t0, self.gm, self.r0, vz,
+                         0.0, 1.0])
+        if self.factor == 0.0:
+            gpar[0] = kernels.GRAVITY_OFF
+        elif self.model == "integrated" and self.length is not None:
+            coef, centre, half = self.length
+            gpar[0] = kernels.GRAVITY_INTEGRATED
+            gpar[6], gpar[7] = float(centre), float(half)
+            return (gpar, np.ascontiguousarray(coef, dtype=float),
+                    np.ascontiguousarray(self.point, dtype=float),
+                    np.ascontiguousarray(self.radiant, dtype=float))
+        return gpar, _ONE, _ZERO3, _ZERO3
 
 
+_ONE = np.ones(1)
+_ZERO3 = np.zeros(3)
 OFF = Gravity()
 
 

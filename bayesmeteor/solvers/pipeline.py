@@ -44,7 +44,7 @@ from bayesmeteor.solvers.velocity import average_velocity, fhav, initial_slope_g
 __all__ = ["DEFAULTS", "Context", "Fit", "resolve_options", "run_pipeline", "fit_event",
            "line_solver", "solution_of", "make_gravity", "lengths", "reject_outliers",
            "timing_step", "converge", "build_solution", "attach_orbit", "check_speed",
-           "timing_info"]
+           "timing_info", "StationLengths"]
 
 _ARCSEC = np.pi / 180.0 / 3600.0
 
@@ -212,37 +212,50 @@ def reject_outliers(rays: Rays, angle: np.ndarray, n_sigma: float = 3.0, min_kee
     return used
 
 
-def _lengths_fn(ctx: Context, rays: Rays, line: Line, grav: Gravity):
+class StationLengths:
     """``fn(j, dt)``: station ``j``'s model lengths ``-tau`` (used points) with its clock
     corrected by ``dt``: the station moved to the trial times by the rotation kernel and, for
     azimuth/altitude data, its lines of sight rotated with the Earth (RA/Dec ones are fixed to
-    the stars; the change of diurnal aberration is negligible)."""
-    c2i, pom, era0, rate = ctx.event.earth.kernel_arrays()
-    data = []
-    for j, sl in enumerate(rays.slices):
-        k = np.flatnonzero(rays.used[sl]) + sl.start
-        t_raw = np.ascontiguousarray(rays.t_raw[k])
-        itrs = np.ascontiguousarray(np.tile(rays.itrs[j], (k.size, 1)))
-        u = np.ascontiguousarray(rays.u[k])
-        los_itrs = None
-        if ctx.event.stations[j].directions == "azalt":
-            los_itrs = np.ascontiguousarray(ctx.event.earth.gcrs_to_itrs(u, rays.t[k]))
-        data.append((t_raw, itrs, u, los_itrs))
+    the stars; the change of diurnal aberration is negligible). One numba kernel
+    (:func:`bayesmeteor.models.kernels.station_lengths`) serves both the call and the timing
+    refinement, which evaluates it itself from :meth:`kernel_rows`."""
 
-    def fn(j, dt):
-        t_raw, itrs, u, los_itrs = data[j]
-        t = t_raw + dt
-        S = kernels.site_positions(itrs, t, c2i, pom, era0, rate)
-        if los_itrs is not None:
-            u = kernels.site_positions(los_itrs, t, c2i, pom, era0, rate)
-        return -kernels.bent_points(S, u, grav.drop(t), line.point, line.radiant)[1]
+    def __init__(self, ctx: Context, rays: Rays, line: Line, grav: Gravity):
+        self.earth = ctx.event.earth.kernel_arrays()
+        self.line = (np.ascontiguousarray(line.point, dtype=float),
+                     np.ascontiguousarray(line.radiant, dtype=float))
+        self.grav = grav.kernel_args()
+        self.data = []
+        for j, sl in enumerate(rays.slices):
+            k = np.flatnonzero(rays.used[sl]) + sl.start
+            t_raw = np.ascontiguousarray(rays.t_raw[k])
+            itrs = np.ascontiguousarray(np.tile(rays.itrs[j], (k.size, 1)))
+            u = np.ascontiguousarray(rays.u[k])
+            azalt = ctx.event.stations[j].directions == "azalt"
+            los_itrs = (np.ascontiguousarray(ctx.event.earth.gcrs_to_itrs(u, rays.t[k]))
+                        if azalt else u)
+            self.data.append((t_raw, itrs, u, los_itrs, azalt))
 
-    return fn
+    def __call__(self, j: int, dt: float) -> np.ndarray:
+        t_raw, itrs, u, los_itrs, azalt = self.data[j]
+        return kernels.station_lengths(t_raw, itrs, u, los_itrs, azalt, float(dt), *self.earth,
+                                       *self.line, *self.grav)
+
+    def kernel_rows(self, stations) -> tuple:
+        """The rows of ``stations`` concatenated for :func:`.timing_fit.refine_offsets`:
+        ``(azalt per station, itrs, u, los_itrs, *earth, P0, R, *gravity)``."""
+        def cat(i):
+            return np.ascontiguousarray(np.concatenate([self.data[j][i] for j in stations]))
+
+        azalt = np.array([self.data[j][4] for j in stations], dtype=np.bool_)
+        c2i, pom, era0, rate = self.earth
+        return (azalt, cat(1), cat(2), cat(3), np.ascontiguousarray(c2i),
+                np.ascontiguousarray(pom), float(era0), float(rate), *self.line, *self.grav)
 
 
 def timing_step(ctx: Context, rays: Rays, line: Line, grav: Gravity, grid: bool) -> TimingResult:
     """Clock offsets from the rays projected onto ``line`` (the stations moved to every trial
-    offset, see :func:`_lengths_fn`); ``grid`` brackets them first. Its ``rms_s`` is this
+    offset, see :class:`StationLengths`); ``grid`` brackets them first. Its ``rms_s`` is this
     project's smooth counterpart of WMPL's timing cost (usable e.g. to rank Monte Carlo runs)."""
     opts = ctx.opts
     fixed = ctx.fixed
@@ -253,7 +266,7 @@ def timing_step(ctx: Context, rays: Rays, line: Line, grav: Gravity, grid: bool)
                             reference=ctx.ref, fixed=fixed, max_toffset=window,
                             widen_to=ctx.widen_to(), degree=opts["timing_degree"],
                             initial=rays.offsets, grid=grid, names=rays.station_ids,
-                            lengths_fn=_lengths_fn(ctx, rays, line, grav))
+                            lengths_fn=StationLengths(ctx, rays, line, grav))
 
 
 def _fhav_speed(rays: Rays, proj) -> float:

@@ -54,6 +54,7 @@ from numpy.polynomial import chebyshev
 from scipy.optimize import least_squares
 
 from bayesmeteor.errors import ValidationError
+from bayesmeteor.solvers.timing_fit import cheb_fit, refine_offsets
 
 __all__ = ["TimingResult", "estimate_offsets", "coarse_offsets", "window_ladder",
            "REFINE_SPAN_S", "WIDEN_FACTOR"]
@@ -142,6 +143,7 @@ class _Problem:
         self.w = np.ones(len(self.t))
         self.centre, self.half = 0.0, 1.0
         self._last = {}
+        self._rows = {}
 
     def set_scale(self, offsets, live, margin):
         """Chebyshev scaling from the corrected times at ``offsets`` widened by ``margin`` (s);
@@ -159,17 +161,47 @@ class _Problem:
             hit = self._last[j] = (dt, self.lengths_fn(j, dt))
         return hit[1]
 
+    def fit_degree(self, n_rows, n_stations, degree=None) -> int:
+        return min(self.degree if degree is None else degree, max(1, n_rows - n_stations - 1))
+
+    def kernel_rows(self, stations):
+        """The kernel arguments of :func:`.timing_fit.refine_offsets` describing the rows of
+        ``stations`` (their times, row ranges and length model), or None when the lengths come
+        from a plain callable (no kernel form)."""
+        key = tuple(stations)
+        if key not in self._rows:
+            sizes = np.array([self.t[j].size for j in stations], dtype=np.int64)
+            stop = np.cumsum(sizes)
+            start = stop - sizes
+            t = np.ascontiguousarray(np.concatenate([self.t[j] for j in stations]))
+            if self.lengths_fn is None:
+                geo = _fixed_geometry(t.size, len(stations))
+                d = np.ascontiguousarray(np.concatenate([self.d[j] for j in stations]))
+                self._rows[key] = (t, start, stop, *geo, True, d)
+            elif hasattr(self.lengths_fn, "kernel_rows"):
+                geo = self.lengths_fn.kernel_rows(stations)
+                self._rows[key] = (t, start, stop, *geo, False, np.zeros(t.size))
+            else:
+                self._rows[key] = None
+        return self._rows[key]
+
     def fit(self, offsets, stations, degree=None):
         """Weighted residuals (m * weight), coefficients and degree of the shared curve."""
         tt = np.concatenate([(self.t[j] + offsets[j] - self.centre) / self.half
                              for j in stations])
         dd = np.concatenate([self.lengths(j, offsets[j]) for j in stations])
         ww = np.concatenate([np.full(self.t[j].size, self.w[j]) for j in stations])
-        deg = min(self.degree if degree is None else degree,
-                  max(1, tt.size - len(stations) - 1))
-        A = chebyshev.chebvander(tt, deg)
-        coef, *_ = np.linalg.lstsq(A * ww[:, None], dd * ww, rcond=None)
-        return (dd - A @ coef) * ww, coef, deg
+        deg = self.fit_degree(tt.size, len(stations), degree)
+        r, coef = cheb_fit(tt, np.ascontiguousarray(dd, dtype=float), ww, deg)
+        return r, coef, deg
+
+
+def _fixed_geometry(n, m):
+    """Placeholder length-model arguments of the kernels when the lengths are given."""
+    z = np.zeros((n, 3))
+    return (np.zeros(m, dtype=np.bool_), z, z, z, np.eye(3), np.eye(3), 0.0, 0.0,
+            np.zeros(3), np.array([0.0, 0.0, 1.0]), np.zeros(8), np.ones(1), np.zeros(3),
+            np.zeros(3))
 
 
 def estimate_offsets(t_list, d_list, *, reference: int, fixed: dict | None = None,
@@ -476,6 +508,23 @@ def _station_rms(r, prob, live, m, weighted=True):
 
 
 def _refine(prob, offsets, free_idx, live, lo, hi):
+    """Stage 3's minimisation over the offsets ``free_idx`` within ``[lo, hi]``: the numba
+    variable-projection Levenberg-Marquardt of :mod:`.timing_fit` (exact Jacobian), or, for
+    lengths from a plain callable, ``scipy.optimize.least_squares`` with finite differences."""
+    rows = prob.kernel_rows(live)
+    n_rows = sum(prob.t[j].size for j in live)
+    deg = prob.fit_degree(n_rows, len(live))
+    if rows is not None:
+        pos = {j: k for k, j in enumerate(live)}
+        free = np.array([pos[j] for j in free_idx], dtype=np.int64)
+        x, _, _ = refine_offsets(*rows, np.ascontiguousarray(prob.w[live], dtype=float),
+                                 np.ascontiguousarray(offsets[live], dtype=float), free,
+                                 np.asarray(lo, float), np.asarray(hi, float), prob.centre,
+                                 prob.half, deg, 200)
+        out = offsets.copy()
+        out[live] = x
+        return out
+
     def fun(x):
         o = offsets.copy()
         o[free_idx] = x

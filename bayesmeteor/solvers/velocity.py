@@ -7,9 +7,11 @@ from the begin point (m, increasing with time), with their station index.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 __all__ = ["SlidingFit", "sliding_fit", "fhav", "average_velocity", "initial_slope_guess",
            "line_fit"]
@@ -70,47 +72,125 @@ def initial_slope_guess(t_list, d_list, part: float = 0.25) -> float:
     return float(np.median(vs))
 
 
-def _robust_line(t, d, w, f_scale, max_iter=60):
-    """Soft-L1 fit ``d = v t + c``: minimises ``sum w phi(r)`` with
-    ``phi(r) = 2 f^2 (sqrt(1 + (r/f)^2) - 1)`` (scipy's ``soft_l1`` objective, as WMPL). The
-    objective is convex, so a damped Newton iteration from the OLS line converges to the same
-    minimum as a general optimiser, an order of magnitude faster. Returns ``(v, c, sigma_v)``;
-    ``sigma_v`` is its sandwich standard error."""
-    tc = float(np.mean(t))
-    A = np.column_stack([t - tc, np.ones_like(t)])
-    p = np.linalg.lstsq(A * np.sqrt(w)[:, None], d * np.sqrt(w), rcond=None)[0]
+@njit(cache=True, error_model="numpy")
+def _soft_l1_objective(t, d, w, tc, p0, p1, f2, r):
+    """Soft-L1 objective of the line ``d = p0 (t - tc) + p1``; fills ``r`` with residuals."""
+    obj = 0.0
+    for k in range(t.size):
+        r[k] = d[k] - (p0 * (t[k] - tc) + p1)
+        obj += w[k] * 2.0 * f2 * (math.sqrt(1.0 + r[k] * r[k] / f2) - 1.0)
+    return obj
+
+
+@njit(cache=True, error_model="numpy")
+def _robust_line_kernel(t, d, w, f_scale, max_iter):
+    """The damped-Newton soft-L1 line fit of :func:`_robust_line` (numba): returns
+    ``(v, c, sigma_v)``."""
+    n = t.size
+    tc = 0.0
+    for k in range(n):
+        tc += t[k]
+    tc /= n
+    # Weighted least-squares start (the 2 x 2 normal equations of the centred design).
+    s00 = s01 = s11 = b0 = b1 = 0.0
+    for k in range(n):
+        x = t[k] - tc
+        s00 += w[k] * x * x
+        s01 += w[k] * x
+        s11 += w[k]
+        b0 += w[k] * x * d[k]
+        b1 += w[k] * d[k]
+    det = s00 * s11 - s01 * s01
+    p0 = (s11 * b0 - s01 * b1) / det
+    p1 = (s00 * b1 - s01 * b0) / det
     f2 = f_scale * f_scale
-
-    def objective(q):
-        r = d - A @ q
-        return float(np.sum(w * 2.0 * f2 * (np.sqrt(1.0 + r * r / f2) - 1.0))), r
-
-    obj, r = objective(p)
+    r = np.empty(n)
+    rn = np.empty(n)
+    obj = _soft_l1_objective(t, d, w, tc, p0, p1, f2, r)
     for _ in range(max_iter):
-        z = 1.0 + r * r / f2
-        grad = -A.T @ (w * 2.0 * r / np.sqrt(z))
-        H = A.T @ (A * (w * 2.0 / z**1.5)[:, None])
-        step = np.linalg.solve(H, -grad)
+        g0 = g1 = h00 = h01 = h11 = 0.0
+        for k in range(n):
+            x = t[k] - tc
+            z = 1.0 + r[k] * r[k] / f2
+            gk = w[k] * 2.0 * r[k] / math.sqrt(z)
+            hk = w[k] * 2.0 / z ** 1.5
+            g0 -= x * gk
+            g1 -= gk
+            h00 += hk * x * x
+            h01 += hk * x
+            h11 += hk
+        det = h00 * h11 - h01 * h01
+        st0 = -(h11 * g0 - h01 * g1) / det
+        st1 = -(h00 * g1 - h01 * g0) / det
         lam = 1.0
         while True:
-            new_obj, new_r = objective(p + lam * step)
+            new_obj = _soft_l1_objective(t, d, w, tc, p0 + lam * st0, p1 + lam * st1, f2, rn)
             if new_obj <= obj or lam < 1e-6:
                 break
             lam *= 0.5
-        p = p + lam * step
-        done = abs(lam * step[0]) <= 1e-12 * max(abs(p[0]), 1.0) or new_obj >= obj
-        obj, r = new_obj, new_r
+        p0 += lam * st0
+        p1 += lam * st1
+        done = abs(lam * st0) <= 1e-12 * max(abs(p0), 1.0) or new_obj >= obj
+        obj = new_obj
+        r[:] = rn
         if done:
             break
-    # Sandwich (M-estimator) covariance H^-1 B H^-1, B = sum (w phi')^2 a a^T: reduces to
-    # sigma^2 (A^T A)^-1 for least squares and stays calibrated in the L1-like regime.
-    z = 1.0 + r * r / f2
-    Hinv = np.linalg.pinv(A.T @ (A * (w * 2.0 / z**1.5)[:, None]))
-    g = w * 2.0 * r / np.sqrt(z)
-    cov = Hinv @ (A.T @ (A * (g * g)[:, None])) @ Hinv * t.size / max(t.size - 2, 1)
-    sigma_v = float(np.sqrt(cov[0, 0]))
-    v, c0 = float(p[0]), float(p[1])
-    return v, c0 - v * tc, sigma_v
+    # Sandwich (M-estimator) covariance H^-1 B H^-1, B = sum (w phi')^2 a a^T.
+    h00 = h01 = h11 = q00 = q01 = q11 = 0.0
+    for k in range(n):
+        x = t[k] - tc
+        z = 1.0 + r[k] * r[k] / f2
+        hk = w[k] * 2.0 / z ** 1.5
+        gk = w[k] * 2.0 * r[k] / math.sqrt(z)
+        h00 += hk * x * x
+        h01 += hk * x
+        h11 += hk
+        q00 += gk * gk * x * x
+        q01 += gk * gk * x
+        q11 += gk * gk
+    det = h00 * h11 - h01 * h01
+    i00, i01 = h11 / det, -h01 / det
+    # (H^-1 B H^-1)[0, 0]
+    a0 = i00 * q00 + i01 * q01
+    a1 = i00 * q01 + i01 * q11
+    cov00 = (a0 * i00 + a1 * i01) * n / max(n - 2, 1)
+    return p0, p1 - p0 * tc, math.sqrt(cov00)
+
+
+def _robust_line(t, d, w, f_scale, max_iter=60):
+    """Soft-L1 fit ``d = v t + c``: minimises ``sum w phi(r)`` with
+    ``phi(r) = 2 f^2 (sqrt(1 + (r/f)^2) - 1)`` (scipy's ``soft_l1`` objective, as WMPL). The
+    objective is convex, so a damped Newton iteration from the weighted least-squares line
+    converges to the same minimum as a general optimiser, an order of magnitude faster.
+    Returns ``(v, c, sigma_v)``; ``sigma_v`` is its sandwich standard error (numba kernel
+    :func:`_robust_line_kernel`)."""
+    v, c, sig = _robust_line_kernel(np.ascontiguousarray(t, dtype=float),
+                                    np.ascontiguousarray(d, dtype=float),
+                                    np.ascontiguousarray(w, dtype=float), float(f_scale),
+                                    int(max_iter))
+    return float(v), float(c), float(sig)
+
+
+@njit(cache=True, error_model="numpy")
+def _sliding_candidates(t, d, w, f_scale, begins, ends):
+    """Every candidate ``[b, e)`` of :func:`sliding_fit` (numba): rows ``(v, c, sigma_v,
+    lag_slope, score)``."""
+    out = np.empty((begins.size, 5))
+    lag = np.empty(t.size)
+    for i in range(begins.size):
+        b, e = begins[i], ends[i]
+        v, c, sig = _robust_line_kernel(t[b:e], d[b:e], w[b:e], f_scale, 60)
+        for k in range(t.size):
+            lag[k] = d[k] - (v * t[k] + c)
+        lag_slope, _, _ = _robust_line_kernel(t, lag, w, f_scale, 60)
+        num = den = 0.0
+        for k in range(b, e):
+            rk = d[k] - (v * t[k] + c)
+            num += w[k] * rk * rk
+            den += w[k]
+        out[i, 0], out[i, 1], out[i, 2] = v, c, sig
+        out[i, 3], out[i, 4] = lag_slope, math.sqrt(num / den)
+    return out
 
 
 def sliding_fit(t, d, w=None, n_stations: int = 1, v0: float | None = None, *,
@@ -133,7 +213,7 @@ def sliding_fit(t, d, w=None, n_stations: int = 1, v0: float | None = None, *,
     n = t.size
     if v0 is None:
         v0 = line_fit(t[:max(4, n // 4)], d[:max(4, n // 4)])[0]
-    best = None
+    cand = []                                   # (b, e, p) in the order of the scan
     for b in starts:
         for p in np.arange(part, 0.8, 0.05):
             e = int(p * n)
@@ -142,15 +222,17 @@ def sliding_fit(t, d, w=None, n_stations: int = 1, v0: float | None = None, *,
             e = min(e, n - 1) if n > 4 else n
             if e - b < 3:
                 continue
-            v, c, sig = _robust_line(t[b:e], d[b:e], w[b:e], f_scale)
-            lag = d - (v * t + c)
-            lag_slope, _, _ = _robust_line(t, lag, w, f_scale)
+            cand.append((int(b), int(e), float(p)))
+    best = None
+    if cand:
+        rows = _sliding_candidates(t, d, w, float(f_scale),
+                                   np.array([c[0] for c in cand], dtype=np.int64),
+                                   np.array([c[1] for c in cand], dtype=np.int64))
+        for (b, e, p), (v, c, sig, lag_slope, score) in zip(cand, rows):
             if lag_slope > max_lag_slope:
                 continue
-            r = d[b:e] - (v * t[b:e] + c)
-            score = float(np.sqrt(np.sum(w[b:e] * r ** 2) / np.sum(w[b:e])))
             if best is None or score < best[0]:
-                best = (score, v, c, b, e, float(p), sig)
+                best = (float(score), float(v), float(c), b, e, p, float(sig))
     if best is None:
         c = float(np.mean(d - v0 * t))
         return SlidingFit(v=abs(v0), c=c, sigma_v=float("nan"), start=0, end=n, fraction=1.0,
