@@ -11,12 +11,13 @@ nearest the centre of the observations, and the fit is repeated once from its ow
 that the reported covariance is that of small angles about the fitted direction.
 
 Objective: the weighted sum of squared angular residuals (two signed components per ray,
-:func:`bayesmeteor.models.kernels.bent_residuals`, including the gravity drop when on), minimised by
-Levenberg-Marquardt (``scipy.optimize.least_squares``, MINPACK) with a central-difference
-Jacobian of the numba residual kernel. ``loss="l1"`` gives WMPL's objective, the weighted sum of
-(unsquared) angles, smoothed as ``sum W_k f^2 rho(gamma_k^2 / f^2)`` with the soft-L1
-``rho(z) = 2 (sqrt(1 + z) - 1)`` and a small ``f`` (default 1 arcsec), minimised by iteratively
-reweighted least squares on both components of each ray, so the loss is rotation invariant.
+:func:`bayesmeteor.models.kernels.bent_residuals`, including the gravity drop when on),
+minimised by Levenberg-Marquardt (numba, :func:`_line_lm`: Marquardt scaling, iterated to
+machine precision) with a central-difference Jacobian of the numba residual kernel.
+``loss="l1"`` gives WMPL's objective, the weighted sum of (unsquared) angles, smoothed as
+``sum W_k f^2 rho(gamma_k^2 / f^2)`` with the soft-L1 ``rho(z) = 2 (sqrt(1 + z) - 1)`` and a
+small ``f`` (default 1 arcsec), minimised by iteratively reweighted least squares on both
+components of each ray, so the loss is rotation invariant.
 
 Weights: per point ``1/sigma`` (relative, from ``Station.sigma_deg`` or ``sigma_arcsec`` when all
 stations give one), times ``sin q_j`` for ``station_weights="incidence"`` (WMPL's ``sin^2 q_j``
@@ -27,13 +28,15 @@ residuals are already the measurement errors, so a least-squares fit needs no ge
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.optimize import least_squares
+from numba import njit
 
 from bayesmeteor.errors import ConvergenceError, ValidationError
 from bayesmeteor.models import kernels
+from bayesmeteor.models.kernels import bent_residuals
 from bayesmeteor.models.rays import OFF, Gravity, Line, Rays
 
 __all__ = ["LineFit", "fit_line", "ray_weights", "perpendicular_basis"]
@@ -184,44 +187,112 @@ def _offset(a: Line, b: Line) -> float:
     return float(np.linalg.norm(d - np.dot(d, b.radiant) * b.radiant))
 
 
+@njit(cache=True)
+def _line_residuals(S, u, e1, e2, dh, w, A, R0, a, b, p):
+    """Residuals (2n,) at parameters ``p = (alpha, beta, x, y)`` about anchor ``A`` and
+    seed direction ``R0`` with perpendicular basis ``a, b``."""
+    P = A + p[2] * a + p[3] * b
+    R = R0 + p[0] * a + p[1] * b
+    R = R / math.sqrt(R[0] * R[0] + R[1] * R[1] + R[2] * R[2])
+    return bent_residuals(S, u, e1, e2, dh, w, P, R).ravel()
+
+
+@njit(cache=True)
+def _line_jacobian(S, u, e1, e2, dh, w, A, R0, a, b, p, steps):
+    """Central-difference Jacobian (2n, 4) of :func:`_line_residuals`."""
+    n2 = 2 * S.shape[0]
+    J = np.empty((n2, 4))
+    for i in range(4):
+        dp = np.zeros(4)
+        dp[i] = steps[i]
+        fp = _line_residuals(S, u, e1, e2, dh, w, A, R0, a, b, p + dp)
+        fm = _line_residuals(S, u, e1, e2, dh, w, A, R0, a, b, p - dp)
+        for k in range(n2):
+            J[k, i] = (fp[k] - fm[k]) / (2.0 * steps[i])
+    return J
+
+
+@njit(cache=True)
+def _line_lm(S, u, e1, e2, dh, w, A, R0, a, b, steps, max_nfev):
+    """Levenberg-Marquardt (Marquardt scaling, Nielsen's damping update) of the 4 line
+    parameters from ``p = 0``, iterated to machine precision (the relative cost decrease,
+    predicted and actual, below 1e-15, or the gradient orthogonal to the residuals).
+    Returns ``(p, residuals, Jacobian at p, nfev, status)``; status 1 converged, 0 the
+    evaluation budget ran out, -1 non-finite residuals."""
+    p = np.zeros(4)
+    r = _line_residuals(S, u, e1, e2, dh, w, A, R0, a, b, p)
+    nfev = 1
+    if not np.all(np.isfinite(r)):
+        return p, r, np.zeros((r.shape[0], 4)), nfev, -1
+    J = _line_jacobian(S, u, e1, e2, dh, w, A, R0, a, b, p, steps)
+    cost = 0.5 * (r @ r)
+    mu = 1e-3
+    nu = 2.0
+    while nfev < max_nfev:
+        g = J.T @ r
+        H = J.T @ J
+        cos = 0.0
+        for i in range(4):
+            if H[i, i] > 0.0 and cost > 0.0:
+                cos = max(cos, abs(g[i]) / math.sqrt(H[i, i] * 2.0 * cost))
+        if cost == 0.0 or cos <= 1e-15:
+            return p, r, J, nfev, 1
+        dmax = max(H[0, 0], H[1, 1], H[2, 2], H[3, 3])
+        M = H.copy()
+        for i in range(4):
+            M[i, i] += mu * max(H[i, i], 1e-15 * dmax)
+        step = np.linalg.solve(M, -g)
+        pred = -(g @ step + 0.5 * (step @ (H @ step)))
+        pn = p + step
+        rn = _line_residuals(S, u, e1, e2, dh, w, A, R0, a, b, pn)
+        nfev += 1
+        cn = 0.5 * (rn @ rn)
+        if np.isfinite(cn) and cn <= cost:
+            actual = cost - cn
+            rho = actual / pred if pred > 0.0 else 0.0
+            mu *= max(1.0 / 3.0, 1.0 - (2.0 * rho - 1.0) ** 3)
+            nu = 2.0
+            p, r = pn, rn
+            J = _line_jacobian(S, u, e1, e2, dh, w, A, R0, a, b, p, steps)
+            small = actual <= 1e-15 * cost and pred <= 1e-15 * cost
+            cost = cn
+            if small:
+                return p, r, J, nfev, 1
+        else:
+            if pred <= 1e-15 * cost:      # no predicted gain left: at the minimum
+                return p, r, J, nfev, 1
+            mu *= nu
+            nu *= 2.0
+    return p, r, J, nfev, 0
+
+
+class _LMResult:
+    """What :func:`_solve` reports of one solve (the fields of scipy's result it used)."""
+
+    def __init__(self, p, fun, jac, nfev, status, basis):
+        self.x, self.fun, self.jac, self.nfev, self.basis = p, fun, jac, int(nfev), basis
+        self.cost = 0.5 * float(fun @ fun)
+        self.success = status == 1 and bool(np.all(np.isfinite(fun)))
+        self.message = {1: "converged (relative cost change below 1e-15)",
+                        0: "evaluation budget exhausted",
+                        -1: "non-finite residuals"}[int(status)]
+
+
 def _solve(data: _Data, seed: Line, extra_w, max_nfev):
-    """One LM solve from ``seed`` with residual weights ``data.w * extra_w``."""
-    R0 = seed.radiant
+    """One LM solve (numba, :func:`_line_lm`) from ``seed`` with residual weights
+    ``data.w * extra_w``."""
+    R0 = np.ascontiguousarray(seed.radiant, dtype=float)
     basis = perpendicular_basis(R0)
-    a, b = basis
+    a, b = np.ascontiguousarray(basis[0]), np.ascontiguousarray(basis[1])
     # Anchor: the seed line's point nearest the mean of the rays' closest points.
     _, tau, _, _ = kernels.closest_points(data.S, data.u, seed.point, R0)
     tau_mid = np.nanmedian(tau)
     A = seed.point + (tau_mid if np.isfinite(tau_mid) else 0.0) * R0
     w = np.ascontiguousarray(data.w * extra_w)
-    n = len(data.dh)
-
-    def unpack(p):
-        R = R0 + p[0] * a + p[1] * b
-        return A + p[2] * a + p[3] * b, R / np.sqrt(R @ R)
-
-    def fun(p):
-        P, R = unpack(p)
-        return kernels.bent_residuals(data.S, data.u, data.e1, data.e2, data.dh, w, P,
-                                      R).ravel()
-
-    def jac(p):
-        J = np.empty((2 * n, 4))
-        for i in range(4):
-            dp = np.zeros(4)
-            dp[i] = _STEPS[i]
-            J[:, i] = (fun(p + dp) - fun(p - dp)) / (2.0 * _STEPS[i])
-        return J
-
-    sol = least_squares(fun, np.zeros(4), jac=jac, method="lm", x_scale="jac",
-                        ftol=1e-15, xtol=1e-15, gtol=1e-15, max_nfev=max_nfev)
-    if not np.all(np.isfinite(sol.fun)):
-        sol.success = False
-    P, R = unpack(sol.x)
-    line = Line(P, R)
+    p, fun, jac, nfev, status = _line_lm(data.S, data.u, data.e1, data.e2, data.dh, w, A, R0,
+                                         a, b, _STEPS, int(max_nfev))
+    R = R0 + p[0] * a + p[1] * b
+    line = Line(A + p[2] * a + p[3] * b, R / np.sqrt(R @ R))
     # Jacobian at the solution, for the covariance; basis is seed-relative and the
     # second pass (re-anchored at this solution) makes it the fitted direction's.
-    sol.jac = jac(sol.x)
-    sol.basis = basis
-    return line, sol
-
+    return line, _LMResult(p, fun, jac, nfev, status, basis)
