@@ -50,6 +50,7 @@ __all__ = [
     "GRAVITY_INTEGRATED",
     "gravity_drops",
     "station_lengths",
+    "lengths_with_drops",
 ]
 
 GM_EARTH = 3.986004418e14
@@ -174,38 +175,59 @@ def bent_points(S, u, dh, P0, R):
     measured along each shifted line from ``P0 - D_k`` (``-tau`` = length from ``P0``),
     ``line_points`` the bent-model points, and ``drop`` (n, 3) the vectors ``D_k``.
     """
-    s, tau, ray_pts, line_pts = closest_points(S, u, P0, R)
     n = S.shape[0]
+    s_out = np.empty(n)
+    tau_out = np.empty(n)
+    ray_pts = np.empty((n, 3))
+    line_pts = np.empty((n, 3))
     drop = np.zeros((n, 3))
-    one = np.empty((1, 3))
-    uk = np.empty((1, 3))
-    P = np.empty(3)
     rn2 = math.sqrt(R[0] * R[0] + R[1] * R[1] + R[2] * R[2])
     q0, q1, q2 = R[0] / rn2, R[1] / rn2, R[2] / rn2
     for k in range(n):
-        if dh[k] == 0.0:
-            continue
-        x0, x1, x2 = line_pts[k, 0], line_pts[k, 1], line_pts[k, 2]
-        for _ in range(2):
-            rn = math.sqrt(x0 * x0 + x1 * x1 + x2 * x2)
-            h = dh[k] / rn
-            c = x0 * q0 + x1 * q1 + x2 * q2           # r . R_hat (times |x|)
-            drop[k, 0] = h * (x0 - c * q0)
-            drop[k, 1] = h * (x1 - c * q1)
-            drop[k, 2] = h * (x2 - c * q2)
-            for i in range(3):
-                P[i] = P0[i] - drop[k, i]
-                one[0, i] = S[k, i]
-                uk[0, i] = u[k, i]
-            sk, tk, rp, lp = closest_points(one, uk, P, R)
-            # r_hat at the undropped point of the same length, i.e. lp + drop
-            x0, x1, x2 = lp[0, 0] + drop[k, 0], lp[0, 1] + drop[k, 1], lp[0, 2] + drop[k, 2]
-        s[k] = sk[0]
-        tau[k] = tk[0]
-        for i in range(3):
-            ray_pts[k, i] = rp[0, i]
-            line_pts[k, i] = lp[0, i]
-    return s, tau, ray_pts, line_pts, drop
+        D0 = D1 = D2 = 0.0
+        sk, tk = _closest(S[k, 0], S[k, 1], S[k, 2], u[k, 0], u[k, 1], u[k, 2],
+                          P0[0], P0[1], P0[2], R[0], R[1], R[2])
+        if dh[k] != 0.0:
+            x0, x1, x2 = P0[0] + tk * R[0], P0[1] + tk * R[1], P0[2] + tk * R[2]
+            for _ in range(2):
+                rn = math.sqrt(x0 * x0 + x1 * x1 + x2 * x2)
+                h = dh[k] / rn
+                c = x0 * q0 + x1 * q1 + x2 * q2           # r . R_hat (times |x|)
+                D0, D1, D2 = h * (x0 - c * q0), h * (x1 - c * q1), h * (x2 - c * q2)
+                sk, tk = _closest(S[k, 0], S[k, 1], S[k, 2], u[k, 0], u[k, 1], u[k, 2],
+                                  P0[0] - D0, P0[1] - D1, P0[2] - D2, R[0], R[1], R[2])
+                # r_hat at the undropped point of the same length, i.e. lp + drop
+                x0 = (P0[0] - D0 + tk * R[0]) + D0
+                x1 = (P0[1] - D1 + tk * R[1]) + D1
+                x2 = (P0[2] - D2 + tk * R[2]) + D2
+        drop[k, 0], drop[k, 1], drop[k, 2] = D0, D1, D2
+        s_out[k] = sk
+        tau_out[k] = tk
+        ray_pts[k, 0] = S[k, 0] + sk * u[k, 0]
+        ray_pts[k, 1] = S[k, 1] + sk * u[k, 1]
+        ray_pts[k, 2] = S[k, 2] + sk * u[k, 2]
+        line_pts[k, 0] = (P0[0] - D0) + tk * R[0]
+        line_pts[k, 1] = (P0[1] - D1) + tk * R[1]
+        line_pts[k, 2] = (P0[2] - D2) + tk * R[2]
+    return s_out, tau_out, ray_pts, line_pts, drop
+
+
+@njit(cache=True)
+def _closest(S0, S1, S2, u0, u1, u2, P0, P1, P2, R0, R1, R2):
+    """``(s, tau)`` of the closest points between one ray and one line (the arithmetic of
+    :func:`closest_points`, allocation-free; NaN for a parallel ray)."""
+    w0 = S0 - P0
+    w1 = S1 - P1
+    w2 = S2 - P2
+    c = R0 * R0 + R1 * R1 + R2 * R2
+    a = u0 * u0 + u1 * u1 + u2 * u2
+    b = u0 * R0 + u1 * R1 + u2 * R2
+    d = u0 * w0 + u1 * w1 + u2 * w2
+    e = R0 * w0 + R1 * w1 + R2 * w2
+    den = a * c - b * b
+    if den <= 1e-15 * a * c:
+        return np.nan, np.nan
+    return (b * e - c * d) / den, (a * e - b * d) / den
 
 
 @njit(cache=True)
@@ -352,15 +374,6 @@ def cheb_value(x, c):
 
 
 @njit(cache=True)
-def _rho(tt, coef, centre, half, L0, point, radiant):
-    L = cheb_value((tt - centre) / half, coef) - L0
-    x0 = point[0] - L * radiant[0]
-    x1 = point[1] - L * radiant[1]
-    x2 = point[2] - L * radiant[2]
-    return math.sqrt(x0 * x0 + x1 * x1 + x2 * x2)
-
-
-@njit(cache=True)
 def gravity_drops(t, gpar, gcoef, gpoint, gradiant):
     """Drop magnitudes (n,), m, at corrected times ``t`` (n,), s, of the drop model packed by
     :meth:`bayesmeteor.models.rays.Gravity.kernel_args`: ``gpar = (model, factor, t0, gm, r0,
@@ -382,15 +395,21 @@ def gravity_drops(t, gpar, gcoef, gpoint, gradiant):
         return out
     centre, half = gpar[6], gpar[7]
     L0 = cheb_value((t0 - centre) / half, gcoef)
+    # rho^2 = |point - L radiant|^2 = P^2 - 2 L (point . radiant) + L^2 radiant^2
+    P2 = gpoint[0] * gpoint[0] + gpoint[1] * gpoint[1] + gpoint[2] * gpoint[2]
+    pr = gpoint[0] * gradiant[0] + gpoint[1] * gradiant[1] + gpoint[2] * gradiant[2]
+    R2 = gradiant[0] * gradiant[0] + gradiant[1] * gradiant[1] + gradiant[2] * gradiant[2]
     out = np.empty(n)
     for k in range(n):
         tau = t[k] - t0
         acc = 0.0
         for i in range(_GL_X.shape[0]):
             node = t0 + 0.5 * tau * (_GL_X[i] + 1.0)
-            r = _rho(node, gcoef, centre, half, L0, gpoint, gradiant)
-            acc += _GL_W[i] * (t[k] - node) / (r * r * r)
-        out[k] = factor * gm * _rho(t[k], gcoef, centre, half, L0, gpoint, gradiant) * (
+            L = cheb_value((node - centre) / half, gcoef) - L0
+            r2 = P2 - 2.0 * L * pr + L * L * R2
+            acc += _GL_W[i] * (t[k] - node) / (r2 * math.sqrt(r2))
+        L = cheb_value((t[k] - centre) / half, gcoef) - L0
+        out[k] = factor * gm * math.sqrt(P2 - 2.0 * L * pr + L * L * R2) * (
             0.5 * tau * acc)
     return out
 
@@ -407,10 +426,22 @@ def station_lengths(t_raw, r_itrs, u, los_itrs, azalt, dt, c2i_t, pom_t, era0, r
     t = np.empty(n)
     for k in range(n):
         t[k] = t_raw[k] + dt
+    dh = gravity_drops(t, gpar, gcoef, gpoint, gradiant)
+    return lengths_with_drops(t_raw, r_itrs, u, los_itrs, azalt, dt, c2i_t, pom_t, era0, rate,
+                              P0, R, dh)
+
+
+@njit(cache=True)
+def lengths_with_drops(t_raw, r_itrs, u, los_itrs, azalt, dt, c2i_t, pom_t, era0, rate, P0, R,
+                       dh):
+    """:func:`station_lengths` with the drops ``dh`` (n,), m, given."""
+    n = t_raw.shape[0]
+    t = np.empty(n)
+    for k in range(n):
+        t[k] = t_raw[k] + dt
     S = site_positions(r_itrs, t, c2i_t, pom_t, era0, rate)
     if azalt:
         u = site_positions(los_itrs, t, c2i_t, pom_t, era0, rate)
-    dh = gravity_drops(t, gpar, gcoef, gpoint, gradiant)
     tau = bent_points(S, u, dh, P0, R)[1]
     out = np.empty(n)
     for k in range(n):

@@ -31,14 +31,15 @@ singularity for planes containing a coordinate axis.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 from bayesmeteor.errors import GeometryError
-from bayesmeteor.models import kernels
+from bayesmeteor.models.kernels import bent_points, gravity_drops
 from bayesmeteor.models.rays import OFF, Gravity, Line, Rays
-from bayesmeteor.observations.geometry import convergence_angle_deg, plane_normal
 
 __all__ = ["PlanesResult", "intersecting_planes", "MIN_ANGULAR_LENGTH_RAD"]
 
@@ -133,57 +134,151 @@ def intersecting_planes(rays: Rays, gravity: Gravity = OFF, *, min_convergence_d
     same = site[:, None] == site[None, :]
     ref = np.array([s.mean(axis=0) for s in S])
     # Sense of motion: early lines of sight are closer to the radiant than late ones.
-    sense = [U[j][0] - U[j][-1] for j in range(m)]
-    dirs = [u.copy() for u in U]
-    line = None
-    iterations = 0
-    for _ in range(max_iter):
-        iterations += 1
-        normals = np.array([plane_normal(d, where=f"station {ids[j]!r}")
-                            for j, d in enumerate(dirs)])
-        q = convergence_angle_deg(normals[:, None, :], normals[None, :, :])
-        np.fill_diagonal(q, 0.0)
-        pair_rad, w = {}, np.zeros((m, m))
+    sense = np.array([U[j][0] - U[j][-1] for j in range(m)])
+    sizes = np.array([len(u) for u in U], dtype=np.int64)
+    stop = np.cumsum(sizes)
+    gpar, gcoef, gpoint, grad = gravity.kernel_args()
+    status, bad, normals, q, pair_r, pair_ok, w, radiant, point, bi, bj, iterations = _ip_kernel(
+        np.ascontiguousarray(np.concatenate(S)), np.ascontiguousarray(np.concatenate(U)),
+        np.ascontiguousarray(np.concatenate(T)), stop - sizes, stop, theta, same, sense, ref,
+        gpar, gcoef, gpoint, grad, int(max_iter), float(tol), float(min_convergence_deg))
+    if status == 1:
+        raise GeometryError(f"station {ids[bad]!r}: lines of sight are all parallel; no plane "
+                            "is defined")
+    if status == 2:
+        raise GeometryError(
+            f"stations {ids[bi]!r} and {ids[bj]!r}: the best convergence angle between "
+            f"station planes is {q[bi, bj]:.4g} deg (< {min_convergence_deg:g} deg); the "
+            "planes are too close to parallel to intersect reliably")
+    line = Line(point, radiant)
+    pair_rad = {(i, j): pair_r[i, j].copy() for i in range(m) for j in range(i + 1, m)
+                if pair_ok[i, j]}
+    return PlanesResult(line=line, radiant=line.radiant, normals=normals, ref_points=ref,
+                        pair_radiants=pair_rad, convergence_deg=q, weights=w,
+                        best_pair=(int(bi), int(bj)), angular_length_rad=theta,
+                        iterations=int(iterations), same_site=same)
+
+
+@njit(cache=True)
+def _plane_normal(d):
+    """:func:`bayesmeteor.observations.geometry.plane_normal` (numba): the unit normal and
+    False, or False's opposite when the directions are all parallel."""
+    _, sv, vt = np.linalg.svd(d, full_matrices=False)
+    nv = vt[vt.shape[0] - 1].copy()
+    if sv.shape[0] < 2 or sv[1] < 1e-9 * sv[0]:
+        return nv, True
+    k = d.shape[0] - 1
+    c0 = d[0, 1] * d[k, 2] - d[0, 2] * d[k, 1]
+    c1 = d[0, 2] * d[k, 0] - d[0, 0] * d[k, 2]
+    c2 = d[0, 0] * d[k, 1] - d[0, 1] * d[k, 0]
+    if c0 * nv[0] + c1 * nv[1] + c2 * nv[2] < 0:
+        nv = -nv
+    return nv / math.sqrt(nv[0] * nv[0] + nv[1] * nv[1] + nv[2] * nv[2]), False
+
+
+@njit(cache=True)
+def _ip_kernel(S, U, T, start, stop, theta, same, sense, ref, gpar, gcoef, gpoint, grad,
+               max_iter, tol, min_q):
+    """The iterations of :func:`intersecting_planes` (numba). Returns ``(status, station,
+    normals, q, pair radiants, pair used, weights, radiant, point, bi, bj, iterations)``;
+    status 1: station's lines of sight parallel, 2: best convergence below ``min_q`` (deg)."""
+    m = start.shape[0]
+    dirs = U.copy()
+    dh = gravity_drops(T, gpar, gcoef, gpoint, grad)
+    normals = np.zeros((m, 3))
+    q = np.zeros((m, m))
+    pair_r = np.zeros((m, m, 3))
+    pair_ok = np.zeros((m, m), dtype=np.bool_)
+    w = np.zeros((m, m))
+    radiant = np.zeros(3)
+    point = np.zeros(3)
+    have = False
+    bi = bj = 0
+    it = 0
+    while it < max_iter:
+        it += 1
+        for j in range(m):
+            nv, bad = _plane_normal(dirs[start[j]:stop[j]])
+            if bad:
+                return 1, j, normals, q, pair_r, pair_ok, w, radiant, point, 0, 0, it
+            normals[j] = nv
+        for i in range(m):
+            for j in range(m):
+                a, b = normals[i], normals[j]
+                c0 = a[1] * b[2] - a[2] * b[1]
+                c1 = a[2] * b[0] - a[0] * b[2]
+                c2 = a[0] * b[1] - a[1] * b[0]
+                q[i, j] = 0.0 if i == j else np.degrees(math.atan2(
+                    math.sqrt(c0 * c0 + c1 * c1 + c2 * c2),
+                    abs(a[0] * b[0] + a[1] * b[1] + a[2] * b[2])))
+        pair_ok[:, :] = False
+        w[:, :] = 0.0
         total = np.zeros(3)
         for i in range(m):
             for j in range(i + 1, m):
                 if same[i, j]:            # one site: coinciding planes, no line
                     continue
-                c = np.cross(normals[i], normals[j])
-                nc = np.linalg.norm(c)
+                a, b = normals[i], normals[j]
+                c = np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2],
+                              a[0] * b[1] - a[1] * b[0]])
+                nc = math.sqrt(c[0] * c[0] + c[1] * c[1] + c[2] * c[2])
                 if nc == 0.0:
                     continue
                 r = c / nc
-                if np.dot(sense[i] + sense[j], r) < 0:
+                sv = sense[i] + sense[j]
+                if sv[0] * r[0] + sv[1] * r[1] + sv[2] * r[2] < 0:
                     r = -r
-                pair_rad[(i, j)] = r
-                w[i, j] = w[j, i] = theta[i] * theta[j] * np.sin(np.radians(q[i, j])) ** 2
+                pair_r[i, j] = r
+                pair_ok[i, j] = True
+                w[i, j] = w[j, i] = theta[i] * theta[j] * math.sin(math.radians(q[i, j])) ** 2
                 total += w[i, j] * r
-        bi, bj = np.unravel_index(np.argmax(np.where(same, -1.0, q)), q.shape)
-        bi, bj = (int(min(bi, bj)), int(max(bi, bj)))
-        if q[bi, bj] < min_convergence_deg or not pair_rad:
-            raise GeometryError(
-                f"stations {ids[bi]!r} and {ids[bj]!r}: the best convergence angle between "
-                f"station planes is {q[bi, bj]:.4g} deg (< {min_convergence_deg:g} deg); the "
-                "planes are too close to parallel to intersect reliably")
-        radiant = total / np.linalg.norm(total)
-        point = _plane_pair_point(normals[bi], ref[bi], normals[bj], ref[bj])
-        new = Line(point, radiant)
-        if line is not None and (np.linalg.norm(new.radiant - line.radiant) < tol and
-                                 np.linalg.norm(new.point - line.point) < tol * 1e6):
-            line = new
-            break
-        line = new
+        best = -np.inf
+        for i in range(m):
+            for j in range(m):
+                v = -1.0 if same[i, j] else q[i, j]
+                if v > best:
+                    best, bi, bj = v, i, j
+        bi, bj = min(bi, bj), max(bi, bj)
+        npair = 0
+        for i in range(m):
+            for j in range(m):
+                npair += pair_ok[i, j]
+        if q[bi, bj] < min_q or npair == 0:
+            return 2, -1, normals, q, pair_r, pair_ok, w, radiant, point, bi, bj, it
+        rn = total / math.sqrt(total[0] ** 2 + total[1] ** 2 + total[2] ** 2)
+        rn = rn / math.sqrt(rn[0] ** 2 + rn[1] ** 2 + rn[2] ** 2)
+        pn = _pair_point(normals[bi], ref[bi], normals[bj], ref[bj])
+        if have:
+            dr = math.sqrt(((rn - radiant) ** 2).sum())
+            dp = math.sqrt(((pn - point) ** 2).sum())
+            if dr < tol and dp < tol * 1e6:
+                radiant, point = rn, pn
+                break
+        radiant, point, have = rn, pn, True
         # Re-express each ray from its station's reference position (parallax correction).
         for j in range(m):
-            s, _, _, _, drop = kernels.bent_points(S[j], U[j], gravity.drop(T[j]), line.point,
-                                                   line.radiant)
-            x = S[j] + s[:, None] * U[j] + drop - ref[j]
-            dirs[j] = x / np.linalg.norm(x, axis=1, keepdims=True)
-    return PlanesResult(line=line, radiant=line.radiant, normals=normals, ref_points=ref,
-                        pair_radiants=pair_rad, convergence_deg=q, weights=w,
-                        best_pair=(bi, bj), angular_length_rad=theta,
-                        iterations=iterations, same_site=same)
+            a, b = start[j], stop[j]
+            sr, _, _, _, drop = bent_points(S[a:b], U[a:b], dh[a:b], point, radiant)
+            for k in range(b - a):
+                x0 = S[a + k, 0] + sr[k] * U[a + k, 0] + drop[k, 0] - ref[j, 0]
+                x1 = S[a + k, 1] + sr[k] * U[a + k, 1] + drop[k, 1] - ref[j, 1]
+                x2 = S[a + k, 2] + sr[k] * U[a + k, 2] + drop[k, 2] - ref[j, 2]
+                nx = math.sqrt(x0 * x0 + x1 * x1 + x2 * x2)
+                dirs[a + k, 0], dirs[a + k, 1], dirs[a + k, 2] = x0 / nx, x1 / nx, x2 / nx
+    return 0, -1, normals, q, pair_r, pair_ok, w, radiant, point, bi, bj, it
+
+
+@njit(cache=True)
+def _pair_point(n1, p1, n2, p2):
+    """:func:`_plane_pair_point` (numba)."""
+    mid = 0.5 * (p1 + p2)
+    c = n1[0] * n2[0] + n1[1] * n2[1] + n1[2] * n2[2]
+    r1 = n1[0] * (p1[0] - mid[0]) + n1[1] * (p1[1] - mid[1]) + n1[2] * (p1[2] - mid[2])
+    r2 = n2[0] * (p2[0] - mid[0]) + n2[1] * (p2[1] - mid[1]) + n2[2] * (p2[2] - mid[2])
+    det = 1.0 - c * c
+    a = (r1 - c * r2) / det
+    b = (r2 - c * r1) / det
+    return mid + a * n1 + b * n2
 
 
 def _plane_pair_point(n1, p1, n2, p2) -> np.ndarray:

@@ -19,8 +19,9 @@ most, so the difference is exact to ~1e-9).
 
 Units: s, m. The minimiser is an exact-Jacobian projected Levenberg-Marquardt (offsets held
 in their box ``[lo, hi]``; bound offsets whose gradient points out are frozen for the step),
-iterated to machine precision like the former ``scipy.optimize.least_squares`` calls it
-replaces.
+iterated until the predicted or actual relative decrease of the cost is below 1e-14 (the
+offsets then within ~1e-6 of their uncertainty of the minimum; the former
+``scipy.optimize.least_squares`` calls stopped at 1e-12).
 """
 
 from __future__ import annotations
@@ -30,7 +31,7 @@ import math
 import numpy as np
 from numba import njit
 
-from bayesmeteor.models.kernels import station_lengths
+from bayesmeteor.models.kernels import gravity_drops, lengths_with_drops, station_lengths
 
 __all__ = ["cheb_fit", "all_lengths", "vp_residuals", "refine_offsets", "FD_STEP_S"]
 
@@ -195,28 +196,40 @@ def vp_residuals(t_raw, start, stop, wst, d, dd, offsets, free, centre, half, de
 @njit(cache=True)
 def _evaluate(t_raw, start, stop, azalt, itrs, u, los_itrs, c2i, pom, era0, rate, P0, R,
               gpar, gcoef, gpoint, gradiant, fixed_lengths, d_fixed, wst, offsets, free,
-              centre, half, deg, want_jac):
-    n = t_raw.shape[0]
+              centre, half, deg, want_jac, d, dd, last):
+    """Residuals (and Jacobian) at ``offsets``. ``d`` (lengths), ``dd`` (their derivatives)
+    and ``last`` (the offsets they belong to, per station; NaN: none) are kept between calls:
+    a station whose offset did not change is not recomputed. The derivative holds the drops
+    at their values for the corrected times (their own rate, ~10 m/s across the track, moves
+    the lengths ~1e-4 as much as the curve's slope does: the Jacobian stays within 1e-4 and
+    Gauss-Newton within a factor 1e4 per iteration; the residuals themselves are exact)."""
     if fixed_lengths:
-        d = d_fixed
-        dd = np.zeros(n)
-    else:
-        d = np.empty(n)
-        all_lengths(t_raw, start, stop, azalt, itrs, u, los_itrs, c2i, pom, era0, rate, P0,
-                    R, gpar, gcoef, gpoint, gradiant, offsets, d)
-        dd = np.zeros(n)
-        if want_jac:
-            for col in range(free.shape[0]):
-                j = free[col]
-                a, b = start[j], stop[j]
-                hi = station_lengths(t_raw[a:b], itrs[a:b], u[a:b], los_itrs[a:b], azalt[j],
-                                     offsets[j] + FD_STEP_S, c2i, pom, era0, rate, P0, R,
-                                     gpar, gcoef, gpoint, gradiant)
-                lo = station_lengths(t_raw[a:b], itrs[a:b], u[a:b], los_itrs[a:b], azalt[j],
-                                     offsets[j] - FD_STEP_S, c2i, pom, era0, rate, P0, R,
-                                     gpar, gcoef, gpoint, gradiant)
-                for k in range(b - a):
-                    dd[a + k] = (hi[k] - lo[k]) / (2.0 * FD_STEP_S)
+        return vp_residuals(t_raw, start, stop, wst, d_fixed, dd, offsets, free, centre, half,
+                            deg, want_jac)
+    is_free = np.zeros(start.shape[0], dtype=np.bool_)
+    for col in range(free.shape[0]):
+        is_free[free[col]] = True
+    for j in range(start.shape[0]):
+        if offsets[j] == last[j]:
+            continue
+        a, b = start[j], stop[j]
+        n = b - a
+        t = np.empty(n)
+        for k in range(n):
+            t[k] = t_raw[a + k] + offsets[j]
+        dh = gravity_drops(t, gpar, gcoef, gpoint, gradiant)
+        L = lengths_with_drops(t_raw[a:b], itrs[a:b], u[a:b], los_itrs[a:b], azalt[j],
+                               offsets[j], c2i, pom, era0, rate, P0, R, dh)
+        if is_free[j]:
+            hi = lengths_with_drops(t_raw[a:b], itrs[a:b], u[a:b], los_itrs[a:b], azalt[j],
+                                    offsets[j] + FD_STEP_S, c2i, pom, era0, rate, P0, R, dh)
+            lo = lengths_with_drops(t_raw[a:b], itrs[a:b], u[a:b], los_itrs[a:b], azalt[j],
+                                    offsets[j] - FD_STEP_S, c2i, pom, era0, rate, P0, R, dh)
+            for k in range(n):
+                dd[a + k] = (hi[k] - lo[k]) / (2.0 * FD_STEP_S)
+        for k in range(n):
+            d[a + k] = L[k]
+        last[j] = offsets[j]
     return vp_residuals(t_raw, start, stop, wst, d, dd, offsets, free, centre, half, deg,
                         want_jac)
 
@@ -232,9 +245,12 @@ def refine_offsets(t_raw, start, stop, azalt, itrs, u, los_itrs, c2i, pom, era0,
     x = offsets.copy()
     for a in range(nf):
         x[free[a]] = min(max(x[free[a]], lo[a]), hi[a])
+    n = t_raw.shape[0]
+    d, dd = np.empty(n), np.zeros(n)
+    last = np.full(start.shape[0], np.nan)
     r, J, _ = _evaluate(t_raw, start, stop, azalt, itrs, u, los_itrs, c2i, pom, era0, rate,
                         P0, R, gpar, gcoef, gpoint, gradiant, fixed_lengths, d_fixed, wst, x,
-                        free, centre, half, deg, True)
+                        free, centre, half, deg, True, d, dd, last)
     nev = 1
     cost = 0.5 * (r @ r)
     mu = -1.0
@@ -290,7 +306,7 @@ def refine_offsets(t_raw, start, stop, azalt, itrs, u, los_itrs, c2i, pom, era0,
             rn, Jn, _ = _evaluate(t_raw, start, stop, azalt, itrs, u, los_itrs, c2i, pom,
                                   era0, rate, P0, R, gpar, gcoef, gpoint, gradiant,
                                   fixed_lengths, d_fixed, wst, xn, free, centre, half, deg,
-                                  True)
+                                  True, d, dd, last)
             nev += 1
             cn = 0.5 * (rn @ rn)
             pred = -(g @ step + 0.5 * (step @ (H @ step)))
@@ -302,12 +318,15 @@ def refine_offsets(t_raw, start, stop, azalt, itrs, u, los_itrs, c2i, pom, era0,
                 nu = 2.0
                 x = xn
                 r, J = rn, Jn
-                small_f = actual <= 1e-15 * cost
+                small_f = actual <= 1e-14 * cost
                 small_x = smax <= 1e-13 * (1.0 + xmax)
                 cost = cn
                 if small_f or small_x:
                     done = True
             else:
+                if pred <= 1e-14 * cost:      # nothing left to gain above the rounding
+                    done = True
+                    break
                 mu *= nu
                 nu *= 2.0
                 if mu > 1e20:
