@@ -52,19 +52,24 @@ from dataclasses import dataclass, replace
 import numpy as np
 from scipy import stats
 
-from bayesmeteor.errors import GeometryError, ValidationError
+from bayesmeteor.errors import BayesMeteorError, ValidationError
 from bayesmeteor.models.rays import Line, build_rays, project
+from bayesmeteor.observations import frames
 from bayesmeteor.solvers.pipeline import (
+    SPEED_RANGE_M_S,
     Context,
     Fit,
     build_solution,
+    end_row,
     fit_event,
+    kinematics,
     line_solver,
     make_gravity,
     resolve_options,
     solution_of,
     timing_step,
 )
+from bayesmeteor.solvers.velocity import average_velocity
 
 __all__ = ["MC_DEFAULTS", "solve_mc", "circular_std_deg", "circular_interval_deg"]
 
@@ -193,55 +198,56 @@ _NOTES = {
 }
 
 
-def _uncertainties(sols, runs_tried: int, mode: str, weights=None) -> tuple[dict, dict]:
-    """The uncertainty block and the per-run samples (arrays) from the run solutions (nominal
-    first); ``weights`` (one per solution) for the weighted answer, else equal."""
-    def col(fn):
-        out = []
-        for s in sols:
-            try:
-                v = fn(s)
-            except (AttributeError, TypeError):
-                v = None
-            out.append(np.nan if v is None else float(v))
-        return np.array(out)
+_ORBIT_COLUMNS = {"ra_geo_deg": ("ra_geo_deg", 1.0), "dec_geo_deg": ("dec_geo_deg", 1.0),
+                  "vg_km_s": ("vg_m_s", 1e-3), "a_au": ("a_au", 1.0), "e": ("e", 1.0),
+                  "i_deg": ("i_deg", 1.0), "q_au": ("q_au", 1.0), "Q_au": ("Q_au", 1.0),
+                  "omega_deg": ("omega_deg", 1.0), "node_deg": ("node_deg", 1.0),
+                  "pi_deg": ("pi_deg", 1.0), "true_anomaly_deg": ("true_anomaly_deg", 1.0),
+                  "period_yr": ("period_yr", 1.0),
+                  "tisserand_jupiter": ("tisserand_jupiter", 1.0),
+                  "sol_lon_deg": ("sol_lon_deg", 1.0)}
+"""Sample column -> (orbit attribute, factor) of the uncertainty block's orbit columns."""
 
-    samples = {
-        "ra_app_deg": col(lambda s: s.ra_app_deg),
-        "dec_app_deg": col(lambda s: s.dec_app_deg),
-        "v_init_km_s": col(lambda s: s.v_init_m_s / 1e3),
-        "v_avg_km_s": col(lambda s: s.v_avg_m_s / 1e3),
-        "ra_geo_deg": col(lambda s: s.orbit.ra_geo_deg),
-        "dec_geo_deg": col(lambda s: s.orbit.dec_geo_deg),
-        "vg_km_s": col(lambda s: s.orbit.vg_m_s / 1e3),
-        "a_au": col(lambda s: s.orbit.a_au),
-        "e": col(lambda s: s.orbit.e),
-        "i_deg": col(lambda s: s.orbit.i_deg),
-        "q_au": col(lambda s: s.orbit.q_au),
-        "Q_au": col(lambda s: s.orbit.Q_au),
-        "omega_deg": col(lambda s: s.orbit.omega_deg),
-        "node_deg": col(lambda s: s.orbit.node_deg),
-        "pi_deg": col(lambda s: s.orbit.pi_deg),
-        "true_anomaly_deg": col(lambda s: s.orbit.true_anomaly_deg),
-        "period_yr": col(lambda s: s.orbit.period_yr),
-        "tisserand_jupiter": col(lambda s: s.orbit.tisserand_jupiter),
-        "sol_lon_deg": col(lambda s: s.orbit.sol_lon_deg),
-        "begin_lat_deg": col(lambda s: s.begin["lat_deg"]),
-        "begin_lon_deg": col(lambda s: s.begin["lon_deg"]),
-        "begin_height_m": col(lambda s: s.begin["height_m"]),
-        "end_height_m": col(lambda s: s.end["height_m"]),
-        "timing_rms_s": col(lambda s: s.timing_rms_s),
-    }
+
+def _num(v) -> float:
+    return np.nan if v is None else float(v)
+
+
+def _sample_of_solution(sol) -> dict:
+    """The per-run values the uncertainty block summarises, from a full Solution."""
+    row = {"ra_app_deg": _num(sol.ra_app_deg), "dec_app_deg": _num(sol.dec_app_deg),
+           "v_init_km_s": _num(sol.v_init_m_s) / 1e3, "v_avg_km_s": _num(sol.v_avg_m_s) / 1e3,
+           "begin_lat_deg": _num(sol.begin["lat_deg"]),
+           "begin_lon_deg": _num(sol.begin["lon_deg"]),
+           "begin_height_m": _num(sol.begin["height_m"]),
+           "end_height_m": _num(sol.end["height_m"]), "timing_rms_s": _num(sol.timing_rms_s),
+           "offsets": dict(sol.time_offsets_s), "begin_gcrs_m": np.asarray(sol.begin_gcrs_m),
+           "radiant_gcrs": np.asarray(sol.radiant_gcrs), "v_init_m_s": float(sol.v_init_m_s),
+           "begin_time_s": float(sol.begin_time_s)}
+    for k, (attr, f) in _ORBIT_COLUMNS.items():
+        v = None if sol.orbit is None else getattr(sol.orbit, attr)
+        row[k] = _num(v) * f
+    return row
+
+
+def _uncertainties(rows, runs_tried: int, mode: str, weights=None) -> tuple[dict, dict]:
+    """The uncertainty block and the per-run samples (arrays) from the runs' sample rows
+    (:func:`_sample_of_solution`, :func:`_run_sample`; nominal first); ``weights`` (one per
+    row) for the weighted answer, else equal."""
+    keys = ["ra_app_deg", "dec_app_deg", "v_init_km_s", "v_avg_km_s", *_ORBIT_COLUMNS,
+            "begin_lat_deg", "begin_lon_deg", "begin_height_m", "end_height_m",
+            "timing_rms_s"]
+    samples = {k: np.array([r[k] for r in rows], dtype=float) for k in keys}
     circular = {"ra_app_deg", "ra_geo_deg", "omega_deg", "node_deg", "pi_deg",
                 "true_anomaly_deg", "sol_lon_deg", "begin_lon_deg"}
     w = None if weights is None else np.asarray(weights, float)
     block = {"method": "monte-carlo", "mode": mode, "n_runs": runs_tried,
-             "n_accepted": len(sols) - 1, "n_used": len(sols),
+             "n_accepted": len(rows) - 1, "n_used": len(rows),
              "note": _NOTES["best" if w is None else "weighted"]}
     for k, v in samples.items():
         # longitudes are reported in (-180, 180] like Solution.begin
         block[k] = _stat(v, k in circular, low=-180.0 if k == "begin_lon_deg" else 0.0, w=w)
-    offs = {sid: np.array([s.time_offsets_s[sid] for s in sols]) for sid in sols[0].station_ids}
+    offs = {sid: np.array([r["offsets"][sid] for r in rows]) for sid in rows[0]["offsets"]}
     block["time_offsets_s"] = {sid: _stat(v, False, w=w) for sid, v in offs.items()}
     # Covariance of the geocentric radiant (on-sky, deg^2) and Vg (km/s) about the mean.
     ok = np.isfinite(samples["ra_geo_deg"]) & np.isfinite(samples["vg_km_s"])
@@ -254,8 +260,8 @@ def _uncertainties(sols, runs_tried: int, mode: str, weights=None) -> tuple[dict
         block["covariance"] = {"names": ["ra_geo_cosdec_deg", "dec_geo_deg", "vg_km_s"],
                                "matrix": cov.tolist()}
     # State vector (begin point and velocity vector, GCRS) covariance, m and m/s.
-    state = np.array([np.concatenate([s.begin_gcrs_m, -s.v_init_m_s * s.radiant_gcrs])
-                      for s in sols])
+    state = np.array([np.concatenate([r["begin_gcrs_m"], -r["v_init_m_s"] * r["radiant_gcrs"]])
+                      for r in rows])
     block["state_covariance"] = {"names": ["x_m", "y_m", "z_m", "vx_m_s", "vy_m_s", "vz_m_s"],
                                  "matrix": np.cov(state.T, ddof=0, aweights=w).tolist()}
     return block, samples
@@ -341,19 +347,20 @@ def solve_mc(event, seed=None, **options):
         mode = "geometric (fallback: fewer than 2 runs passed the timing filter)"
 
     nominal_sol = solution_of(nominal, "mc", "sliding")
-    sols, kept = [nominal_sol], []
+    rows, kept = [_sample_of_solution(nominal_sol)], []
     for r in runs:
-        try:
-            sols.append(_run_solution(nominal, r))
-        except GeometryError:      # a perturbed line that implies no meteor speed
+        row = _run_sample(nominal, r)
+        if row is None:            # a perturbed line that implies no meteor speed
             continue
+        rows.append(row)
         kept.append(r)
     runs = kept
+    _attach_orbits(nominal, rows[1:])
     costs = np.array([nominal_cost] + [r.cost for r in runs])
     if answer == "weighted":
         w = np.ones(costs.size) if geometric else _timing_weights(nominal, runs)
         w /= w.sum()
-        block, samples = _uncertainties(sols, tried, mode, w)
+        block, samples = _uncertainties(rows, tried, mode, w)
         n_eff = float(1.0 / np.sum(w ** 2))
         block["n_eff"] = n_eff
         block["nominal_timing_rms_s"] = nominal_cost
@@ -368,10 +375,10 @@ def solve_mc(event, seed=None, **options):
                 "spread are noisy: raise mc_runs")
     else:
         best = int(np.argmin(costs))
-        block, samples = _uncertainties(sols, tried, mode)
+        block, samples = _uncertainties(rows, tried, mode)
         block["best_run"] = None if best == 0 else int(runs[best - 1].index)
         block["nominal_timing_rms_s"] = nominal_cost
-        sol = sols[best]
+        sol = nominal_sol if best == 0 else _run_solution(nominal, runs[best - 1])
     sol.uncertainty = block
     sol.extra["mc_samples"] = samples
     sol.extra["mc_nominal"] = nominal_sol
@@ -426,10 +433,78 @@ def _run_solution(nominal: Fit, run: _Run):
     perturbation moved the offsets by milliseconds, so the line (fitted at the nominal offsets)
     is not re-fitted; the stations are moved to the new times."""
     ctx = nominal.ctx
-    rays = build_rays(ctx.event, run.offsets, used=nominal.rays.used)
-    line = Line(run.line_point, run.line_radiant)
-    grav = make_gravity(ctx, rays, line, None, run.timing) if nominal.grav.on else nominal.grav
+    rays, line, grav = _run_rays(nominal, run)
     sol = build_solution(ctx, "mc", "sliding", rays, line, grav, nominal.info, nominal.ip,
                          run.timing, 1, nominal.n_rejected)
     sol.optimizer["converged"] = nominal.converged
     return sol
+
+
+def _run_rays(nominal: Fit, run: _Run):
+    """The original rays at a run's offsets, its line and gravity (as :func:`_run_solution`)."""
+    ctx = nominal.ctx
+    rays = build_rays(ctx.event, run.offsets, used=nominal.rays.used)
+    line = Line(run.line_point, run.line_radiant)
+    grav = make_gravity(ctx, rays, line, None, run.timing) if nominal.grav.on else nominal.grav
+    return rays, line, grav
+
+
+def _run_sample(nominal: Fit, run: _Run) -> dict | None:
+    """The sample row of a run (:func:`_sample_of_solution` of its :func:`_run_solution`,
+    orbit columns NaN until :func:`_attach_orbits`) without building the Solution: the same
+    projection, lengths and sliding fit (:func:`~.pipeline.kinematics`), the begin and end
+    points only. None where the Solution would raise GeometryError (speed out of range)."""
+    ctx = nominal.ctx
+    rays, line, grav = _run_rays(nominal, run)
+    k = kinematics(ctx, rays, line, grav, "sliding")
+    lo, hi = SPEED_RANGE_M_S
+    if not (np.isfinite(k.v_init) and lo <= k.v_init <= hi):
+        return None
+    X, t = k.proj.model_points, rays.t
+    rows = [k.kb, end_row(rays, k.L)]
+    lat, lon, h = frames.itrs_to_geodetic(ctx.event.earth.gcrs_to_itrs(X[rows], t[rows]))
+    lat, lon, h = np.asarray(lat), np.asarray(lon), np.asarray(h)
+    ra, dec = frames.unit_to_radec(line.radiant)
+    row = {"ra_app_deg": float(ra), "dec_app_deg": float(dec),
+           "v_init_km_s": float(k.v_init) / 1e3,
+           "v_avg_km_s": average_velocity(k.per_t, k.per_L) / 1e3,
+           "begin_lat_deg": float(lat[0]), "begin_lon_deg": float(lon[0]),
+           "begin_height_m": float(h[0]), "end_height_m": float(h[1]),
+           "timing_rms_s": _num(run.timing.rms_s),
+           "offsets": {sid: float(v) for sid, v in zip(rays.station_ids, rays.offsets)},
+           "begin_gcrs_m": X[k.kb].copy(), "radiant_gcrs": line.radiant.copy(),
+           "v_init_m_s": float(k.v_init), "begin_time_s": float(t[k.kb])}
+    for key in _ORBIT_COLUMNS:
+        row[key] = np.nan
+    return row
+
+
+def _attach_orbits(nominal: Fit, rows: list[dict]) -> None:
+    """Fill the orbit columns of the run rows with one vectorised
+    :func:`~bayesmeteor.results.orbit.compute_orbits` call (the values
+    :func:`~.pipeline.attach_orbit` gives each run's Solution; NaN where it has no orbit)."""
+    if not rows or not nominal.ctx.opts["orbit"]:
+        return
+    from bayesmeteor.results.orbit import compute_orbit, compute_orbits
+
+    ref = nominal.ctx.event.reference_utc
+    args = (np.array([r["begin_gcrs_m"] for r in rows]),
+            np.array([r["radiant_gcrs"] for r in rows]),
+            np.array([r["v_init_m_s"] for r in rows]),
+            np.array([r["begin_time_s"] for r in rows]))
+    try:
+        orb = compute_orbits(ref, *args[:3], time_offset_s=args[3], invalid="nan")
+    except (BayesMeteorError, OSError):
+        orb = None        # one row spoils the batch: each run on its own, as attach_orbit
+    for i, row in enumerate(rows):
+        for key, (attr, f) in _ORBIT_COLUMNS.items():
+            if orb is not None:
+                row[key] = float(getattr(orb, attr)[i]) * f
+        if orb is None:
+            try:
+                o = compute_orbit(ref, args[0][i], args[1][i], args[2][i],
+                                  time_offset_s=args[3][i])
+            except (BayesMeteorError, OSError):
+                continue
+            for key, (attr, f) in _ORBIT_COLUMNS.items():
+                row[key] = _num(getattr(o, attr)) * f

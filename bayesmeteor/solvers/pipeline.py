@@ -44,7 +44,7 @@ from bayesmeteor.solvers.velocity import average_velocity, fhav, initial_slope_g
 __all__ = ["DEFAULTS", "Context", "Fit", "resolve_options", "run_pipeline", "fit_event",
            "line_solver", "solution_of", "make_gravity", "lengths", "reject_outliers",
            "timing_step", "converge", "build_solution", "attach_orbit", "check_speed",
-           "timing_info", "StationLengths"]
+           "timing_info", "StationLengths", "Kinematics", "kinematics", "end_row"]
 
 _ARCSEC = np.pi / 180.0 / 3600.0
 
@@ -408,13 +408,31 @@ def _point(lat, lon, h, t, L, k, **extra) -> dict:
             "t_s": float(t[k]), "length_m": float(L[k]), **extra}
 
 
-def build_solution(ctx: Context, method: str, velocity: str, rays: Rays, line: Line, grav: Gravity,
-                   info, ip: PlanesResult, timing: TimingResult | None, passes: int,
-                   n_rejected: int) -> Solution:
-    """The :class:`Solution` of a converged line: lengths, speeds (``velocity`` = "sliding" or
-    "fhav" picks v_init), per-point residuals and positions, begin/end, orbit. ``info`` is the
-    last LineFit (LoS) or PlanesResult (IP)."""
-    event, opts = ctx.event, ctx.opts
+@dataclass
+class Kinematics:
+    """The rays projected onto a line and the speeds from their lengths (the part of
+    :func:`build_solution` a Monte Carlo run needs too): projection, lengths ``L`` from the
+    begin row ``kb`` (m), per-station times and lengths, row weights, the sliding fit, FHAV
+    speed (m/s, signed) and the chosen ``v_init`` (m/s) with its intercept and sigma."""
+
+    proj: object
+    L: np.ndarray
+    kb: int
+    per_t: list
+    per_L: list
+    w_rows: np.ndarray
+    slide: object
+    v_fhav: float
+    c_fhav: float
+    v_init: float
+    c_init: float
+    v_sigma: float
+
+
+def kinematics(ctx: Context, rays: Rays, line: Line, grav: Gravity, velocity: str) -> Kinematics:
+    """:class:`Kinematics` of ``rays`` on ``line``; ``velocity`` ("sliding" or "fhav") picks
+    v_init."""
+    opts = ctx.opts
     proj = project(rays, line, grav)
     L, kb = lengths(rays, proj)
     used = rays.used
@@ -432,6 +450,31 @@ def build_solution(ctx: Context, method: str, velocity: str, rays: Rays, line: L
         v_init, c_init, v_sig = abs(v_fh), c_fh, float("nan")
     else:
         v_init, c_init, v_sig = slide.v, slide.c, slide.sigma_v
+    return Kinematics(proj, L, kb, per_t, per_L, w_rows, slide, float(v_fh), float(c_fh),
+                      float(v_init), float(c_init), float(v_sig))
+
+
+def end_row(rays: Rays, L: np.ndarray) -> int:
+    """Row of the end point: of the stations' last used points, the one farthest along the
+    track (the first such station on a tie, as :func:`build_solution`)."""
+    lasts = [sl.start + int(np.flatnonzero(rays.used[sl])[-1]) for sl in rays.slices
+             if rays.used[sl].any()]
+    return lasts[int(np.argmax([L[k] for k in lasts]))]
+
+
+def build_solution(ctx: Context, method: str, velocity: str, rays: Rays, line: Line, grav: Gravity,
+                   info, ip: PlanesResult, timing: TimingResult | None, passes: int,
+                   n_rejected: int) -> Solution:
+    """The :class:`Solution` of a converged line: lengths, speeds (``velocity`` = "sliding" or
+    "fhav" picks v_init), per-point residuals and positions, begin/end, orbit. ``info`` is the
+    last LineFit (LoS) or PlanesResult (IP)."""
+    event, opts = ctx.event, ctx.opts
+    k = kinematics(ctx, rays, line, grav, velocity)
+    proj, L, kb, per_t, per_L, w_rows, slide = (k.proj, k.L, k.kb, k.per_t, k.per_L, k.w_rows,
+                                                k.slide)
+    v_fh, v_init, c_init, v_sig = k.v_fhav, k.v_init, k.c_init, k.v_sigma
+    used = rays.used
+    t = rays.t
     lag = L - (v_init * t + c_init)
 
     # Residual decompositions.

@@ -35,13 +35,14 @@ class SlidingFit:
 
 
 def line_fit(t, d):
-    """Ordinary least-squares ``d = v t + c``; returns ``(v, c)``."""
+    """Ordinary least-squares ``d = v t + c``; returns ``(v, c)`` (closed form about the mean
+    time, where the two columns are orthogonal)."""
     t = np.asarray(t, float)
     d = np.asarray(d, float)
-    tc = t.mean()
-    A = np.column_stack([t - tc, np.ones_like(t)])
-    (v, c0), *_ = np.linalg.lstsq(A, d, rcond=None)
-    return float(v), float(c0 - v * tc)
+    x = t - t.mean()
+    xx = float(x @ x)
+    v = float(x @ d / xx) if xx > 0 else 0.0     # one time only: lstsq's minimum-norm slope
+    return v, float(d.mean() - v * t.mean())
 
 
 def fhav(t, d):
@@ -174,22 +175,22 @@ def _robust_line(t, d, w, f_scale, max_iter=60):
 @njit(cache=True, error_model="numpy")
 def _sliding_candidates(t, d, w, f_scale, begins, ends):
     """Every candidate ``[b, e)`` of :func:`sliding_fit` (numba): rows ``(v, c, sigma_v,
-    lag_slope, score)``."""
+    lag_slope, score)``. The robust slope of the lag ``d - (v t + c)`` of all points is
+    ``v_all - v``, ``v_all`` the robust slope of all the points themselves (the soft-L1
+    objective of the lag line ``(a, b)`` is that of the line ``(v + a, c + b)``), so one fit
+    serves every candidate."""
     out = np.empty((begins.size, 5))
-    lag = np.empty(t.size)
+    v_all, _, _ = _robust_line_kernel(t, d, w, f_scale, 60)
     for i in range(begins.size):
         b, e = begins[i], ends[i]
         v, c, sig = _robust_line_kernel(t[b:e], d[b:e], w[b:e], f_scale, 60)
-        for k in range(t.size):
-            lag[k] = d[k] - (v * t[k] + c)
-        lag_slope, _, _ = _robust_line_kernel(t, lag, w, f_scale, 60)
         num = den = 0.0
         for k in range(b, e):
             rk = d[k] - (v * t[k] + c)
             num += w[k] * rk * rk
             den += w[k]
         out[i, 0], out[i, 1], out[i, 2] = v, c, sig
-        out[i, 3], out[i, 4] = lag_slope, math.sqrt(num / den)
+        out[i, 3], out[i, 4] = v_all - v, math.sqrt(num / den)
     return out
 
 
