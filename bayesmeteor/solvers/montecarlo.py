@@ -100,6 +100,8 @@ class _Run:
     line_radiant: np.ndarray
     timing: object
     ok: bool
+    sampled: bool = False       # sample computed (None: the run implies no meteor speed)
+    sample: dict | None = None
 
 
 def _station_sigmas(fit: Fit) -> np.ndarray:
@@ -132,8 +134,31 @@ def _one_run(fit: Fit, sigma: np.ndarray, seq: np.random.SeedSequence, index: in
                 timing, bool(np.isfinite(cost)))
 
 
-def _run_batch(fit: Fit, sigma: np.ndarray, seqs, indices) -> list[_Run]:
-    return [_one_run(fit, sigma, seqs[k], int(i)) for k, i in enumerate(indices)]
+def _run_batch(fit: Fit, sigma: np.ndarray, seqs, indices, geometric: bool,
+               nominal_cost: float) -> list[_Run]:
+    """Runs ``indices``; those accepted (``geometric`` or timing cost within the nominal one)
+    carry their sample row (:func:`_run_sample`), computed here so that it runs in the
+    worker processes too."""
+    out = []
+    for k, i in enumerate(indices):
+        r = _one_run(fit, sigma, seqs[k], int(i))
+        if r.ok and (geometric or r.cost <= nominal_cost):
+            r.sample, r.sampled = _run_sample(fit, r), True
+        out.append(r)
+    return out
+
+
+_WORKER: dict = {}
+"""The nominal fit and sigmas of a worker process (set once by :func:`_init_worker`)."""
+
+
+def _init_worker(fit: Fit, sigma: np.ndarray) -> None:
+    _WORKER["fit"], _WORKER["sigma"] = fit, sigma
+
+
+def _worker_batch(seqs, indices, geometric: bool, nominal_cost: float) -> list[_Run]:
+    return _run_batch(_WORKER["fit"], _WORKER["sigma"], seqs, indices, geometric,
+                      nominal_cost)
 
 
 def circular_std_deg(x_deg) -> float:
@@ -274,7 +299,9 @@ def _generate_runs(fit: Fit, sigma: np.ndarray, seed, n_target: int, n_max: int,
     root = np.random.SeedSequence(seed)
     seqs = root.spawn(n_max)
     accepted, tried = [], 0
-    pool = ProcessPoolExecutor(max_workers=workers) if workers > 1 else None
+    # The nominal fit goes to each worker once (initializer), not with every batch.
+    pool = (ProcessPoolExecutor(max_workers=workers, initializer=_init_worker,
+                                initargs=(fit, sigma)) if workers > 1 else None)
     try:
         start = 0
         while start < n_max and len(accepted) < n_target:
@@ -283,11 +310,12 @@ def _generate_runs(fit: Fit, sigma: np.ndarray, seed, n_target: int, n_max: int,
             stop = min(n_max, start + max(need, batch))
             idx = np.arange(start, stop)
             if pool is None:
-                runs = _run_batch(fit, sigma, [seqs[i] for i in idx], idx)
+                runs = _run_batch(fit, sigma, [seqs[i] for i in idx], idx, geometric,
+                                  nominal_cost)
             else:
                 chunks = [idx[k:k + batch] for k in range(0, idx.size, batch)]
-                futs = [pool.submit(_run_batch, fit, sigma, [seqs[i] for i in c], c)
-                        for c in chunks]
+                futs = [pool.submit(_worker_batch, [seqs[i] for i in c], c, geometric,
+                                    nominal_cost) for c in chunks]
                 runs = [r for f in futs for r in f.result()]
             for r in sorted(runs, key=lambda r: r.index):
                 if len(accepted) >= n_target:
@@ -349,7 +377,7 @@ def solve_mc(event, seed=None, **options):
     nominal_sol = solution_of(nominal, "mc", "sliding")
     rows, kept = [_sample_of_solution(nominal_sol)], []
     for r in runs:
-        row = _run_sample(nominal, r)
+        row = r.sample if r.sampled else _run_sample(nominal, r)
         if row is None:            # a perturbed line that implies no meteor speed
             continue
         rows.append(row)
