@@ -49,6 +49,7 @@ __all__ = [
     "GRAVITY_CLOSED",
     "GRAVITY_INTEGRATED",
     "gravity_drops",
+    "gravity_drop_rates",
     "station_lengths",
     "lengths_with_drops",
 ]
@@ -411,6 +412,70 @@ def gravity_drops(t, gpar, gcoef, gpoint, gradiant):
         L = cheb_value((t[k] - centre) / half, gcoef) - L0
         out[k] = factor * gm * math.sqrt(P2 - 2.0 * L * pr + L * L * R2) * (
             0.5 * tau * acc)
+    return out
+
+
+@njit(cache=True)
+def _cheb_derivative(c):
+    """Coefficients of the derivative of a Chebyshev series (``numpy``'s ``chebder``)."""
+    n = c.shape[0] - 1
+    if n < 1:
+        return np.zeros(1)
+    c = c.copy()
+    der = np.empty(n)
+    for j in range(n, 2, -1):
+        der[j - 1] = (2 * j) * c[j]
+        c[j - 2] += (j * c[j]) / (j - 2)
+    if n > 1:
+        der[1] = 4 * c[2]
+    der[0] = c[1]
+    return der
+
+
+@njit(cache=True)
+def gravity_drop_rates(t, gpar, gcoef, gpoint, gradiant):
+    """Time derivatives ``d dh / dt`` (n,), m/s, of :func:`gravity_drops` (same arguments):
+    ``g0 |t - t0|`` for the constant drop, ``gm / (vz r0) x / (1 + x)`` for the
+    inverse-square one, and for the integrated one ``gm (rho' I + rho I')`` with
+    ``I' = int_t0^t rho^-3`` (the same Gauss-Legendre nodes)."""
+    n = t.shape[0]
+    mode = int(gpar[0])
+    factor, t0, gm = gpar[1], gpar[2], gpar[3]
+    out = np.zeros(n)
+    if mode == GRAVITY_OFF or factor == 0.0:
+        return out
+    if mode == GRAVITY_CLOSED:
+        r0, vz = gpar[4], gpar[5]
+        for k in range(n):
+            tk = abs(t[k] - t0)
+            if vz == 0.0:
+                out[k] = factor * gm / (r0 * r0) * tk
+            else:
+                x = vz * tk / r0
+                out[k] = factor * gm / (vz * r0) * x / (1.0 + x)
+        return out
+    centre, half = gpar[6], gpar[7]
+    dcoef = _cheb_derivative(gcoef)
+    L0 = cheb_value((t0 - centre) / half, gcoef)
+    P2 = gpoint[0] * gpoint[0] + gpoint[1] * gpoint[1] + gpoint[2] * gpoint[2]
+    pr = gpoint[0] * gradiant[0] + gpoint[1] * gradiant[1] + gpoint[2] * gradiant[2]
+    R2 = gradiant[0] * gradiant[0] + gradiant[1] * gradiant[1] + gradiant[2] * gradiant[2]
+    for k in range(n):
+        tau = t[k] - t0
+        acc = 0.0
+        acc1 = 0.0
+        for i in range(_GL_X.shape[0]):
+            node = t0 + 0.5 * tau * (_GL_X[i] + 1.0)
+            L = cheb_value((node - centre) / half, gcoef) - L0
+            r2 = P2 - 2.0 * L * pr + L * L * R2
+            q = _GL_W[i] / (r2 * math.sqrt(r2))
+            acc += q * (t[k] - node)
+            acc1 += q
+        L = cheb_value((t[k] - centre) / half, gcoef) - L0
+        rho = math.sqrt(P2 - 2.0 * L * pr + L * L * R2)
+        dL = cheb_value((t[k] - centre) / half, dcoef) / half
+        drho = (L * R2 - pr) * dL / rho
+        out[k] = factor * gm * (drho * 0.5 * tau * acc + rho * 0.5 * tau * acc1)
     return out
 
 

@@ -19,9 +19,10 @@ most, so the difference is exact to ~1e-9).
 
 Units: s, m. The minimiser is an exact-Jacobian projected Levenberg-Marquardt (offsets held
 in their box ``[lo, hi]``; bound offsets whose gradient points out are frozen for the step),
-iterated until the predicted or actual relative decrease of the cost is below 1e-14 (the
-offsets then within ~1e-6 of their uncertainty of the minimum; the former
-``scipy.optimize.least_squares`` calls stopped at 1e-12).
+iterated until the actual (accepted step) or predicted (rejected step) relative decrease of
+the cost is below 1e-12, as the former ``scipy.optimize.least_squares`` calls (``ftol``): the
+offsets are then within ~1e-5 of their uncertainty of the minimum, and the cost's own
+rounding (lengths of ~1e5 m) is not much smaller.
 """
 
 from __future__ import annotations
@@ -31,7 +32,12 @@ import math
 import numpy as np
 from numba import njit
 
-from bayesmeteor.models.kernels import gravity_drops, lengths_with_drops, station_lengths
+from bayesmeteor.models.kernels import (
+    gravity_drop_rates,
+    gravity_drops,
+    lengths_with_drops,
+    station_lengths,
+)
 
 __all__ = ["cheb_fit", "all_lengths", "vp_residuals", "refine_offsets", "FD_STEP_S"]
 
@@ -199,10 +205,7 @@ def _evaluate(t_raw, start, stop, azalt, itrs, u, los_itrs, c2i, pom, era0, rate
               centre, half, deg, want_jac, d, dd, last):
     """Residuals (and Jacobian) at ``offsets``. ``d`` (lengths), ``dd`` (their derivatives)
     and ``last`` (the offsets they belong to, per station; NaN: none) are kept between calls:
-    a station whose offset did not change is not recomputed. The derivative holds the drops
-    at their values for the corrected times (their own rate, ~10 m/s across the track, moves
-    the lengths ~1e-4 as much as the curve's slope does: the Jacobian stays within 1e-4 and
-    Gauss-Newton within a factor 1e4 per iteration; the residuals themselves are exact)."""
+    a station whose offset did not change is not recomputed."""
     if fixed_lengths:
         return vp_residuals(t_raw, start, stop, wst, d_fixed, dd, offsets, free, centre, half,
                             deg, want_jac)
@@ -221,10 +224,15 @@ def _evaluate(t_raw, start, stop, azalt, itrs, u, los_itrs, c2i, pom, era0, rate
         L = lengths_with_drops(t_raw[a:b], itrs[a:b], u[a:b], los_itrs[a:b], azalt[j],
                                offsets[j], c2i, pom, era0, rate, P0, R, dh)
         if is_free[j]:
+            # drops at t +- h from their rate (exact to O(h^2), which the central difference
+            # cancels): the integrated drop is the dearest part of the lengths
+            ddh = gravity_drop_rates(t, gpar, gcoef, gpoint, gradiant)
             hi = lengths_with_drops(t_raw[a:b], itrs[a:b], u[a:b], los_itrs[a:b], azalt[j],
-                                    offsets[j] + FD_STEP_S, c2i, pom, era0, rate, P0, R, dh)
+                                    offsets[j] + FD_STEP_S, c2i, pom, era0, rate, P0, R,
+                                    dh + FD_STEP_S * ddh)
             lo = lengths_with_drops(t_raw[a:b], itrs[a:b], u[a:b], los_itrs[a:b], azalt[j],
-                                    offsets[j] - FD_STEP_S, c2i, pom, era0, rate, P0, R, dh)
+                                    offsets[j] - FD_STEP_S, c2i, pom, era0, rate, P0, R,
+                                    dh - FD_STEP_S * ddh)
             for k in range(n):
                 dd[a + k] = (hi[k] - lo[k]) / (2.0 * FD_STEP_S)
         for k in range(n):
@@ -318,13 +326,13 @@ def refine_offsets(t_raw, start, stop, azalt, itrs, u, los_itrs, c2i, pom, era0,
                 nu = 2.0
                 x = xn
                 r, J = rn, Jn
-                small_f = actual <= 1e-14 * cost
+                small_f = actual <= 1e-12 * cost
                 small_x = smax <= 1e-13 * (1.0 + xmax)
                 cost = cn
                 if small_f or small_x:
                     done = True
             else:
-                if pred <= 1e-14 * cost:      # nothing left to gain above the rounding
+                if pred <= 1e-12 * cost:      # nothing left to gain above the rounding
                     done = True
                     break
                 mu *= nu
