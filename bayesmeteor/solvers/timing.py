@@ -185,14 +185,20 @@ class _Problem:
                 self._rows[key] = None
         return self._rows[key]
 
-    def fit(self, offsets, stations, degree=None):
-        """Weighted residuals (m * weight), coefficients and degree of the shared curve."""
+    def stack(self, offsets, stations):
+        """Scaled corrected times, lengths and row weights of ``stations`` at ``offsets``."""
         tt = np.concatenate([(self.t[j] + offsets[j] - self.centre) / self.half
                              for j in stations])
         dd = np.concatenate([self.lengths(j, offsets[j]) for j in stations])
         ww = np.concatenate([np.full(self.t[j].size, self.w[j]) for j in stations])
+        return tt, np.ascontiguousarray(dd, dtype=float), ww
+
+    def fit(self, offsets, stations, degree=None, stacked=None):
+        """Weighted residuals (m * weight), coefficients and degree of the shared curve
+        (``stacked``: :meth:`stack`'s arrays, if already at hand)."""
+        tt, dd, ww = self.stack(offsets, stations) if stacked is None else stacked
         deg = self.fit_degree(tt.size, len(stations), degree)
-        r, coef = cheb_fit(tt, np.ascontiguousarray(dd, dtype=float), ww, deg)
+        r, coef = cheb_fit(tt, dd, ww, deg)
         return r, coef, deg
 
 
@@ -483,11 +489,12 @@ def _select_degree(prob, offsets, live, n_free, max_degree=7) -> int:
     n = sum(prob.t[j].size for j in live)
     best, best_bic = 1, np.inf
     keep = prob.degree
+    stacked = prob.stack(offsets, live)
     for d in range(1, max_degree + 1):
         if d + 1 + n_free >= n:
             break
         prob.degree = d
-        r, _, _ = prob.fit(offsets, live)
+        r, _, _ = prob.fit(offsets, live, stacked=stacked)
         rss = max(float(r @ r), 1e-18 * n)
         bic = n * np.log(rss / n) + (d + 1 + n_free) * np.log(n)
         if bic < best_bic - 1e-9:
