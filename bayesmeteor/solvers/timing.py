@@ -19,10 +19,13 @@ Search, in three stages:
    over the window ``[-max_toffset, max_toffset]`` (0.01 s steps) against the stations already
    placed, scoring the shared-curve fit (only the extrapolated shape of ``L`` places them:
    ``TimingResult.unconstrained``).
-3. **Refinement**: bounded Gauss-Newton (``least_squares``, 'trf') of the shared-curve fit,
-   each offset within 0.5 s of its start (the polynomial is flexible enough to fit stations
-   that are seconds apart separately, so it must not be allowed to wander) and within the
-   window; an offset whose start lies on or beyond the window's edge is held there.
+3. **Refinement**: bounded Levenberg-Marquardt of the shared-curve fit by variable projection
+   with its exact Jacobian (numba, :mod:`.timing_fit`: the stations' lengths recomputed at
+   every trial offset inside the kernel), each offset within 0.5 s of its start (the
+   polynomial is flexible enough to fit stations that are seconds apart separately, so it must
+   not be allowed to wander) and within the window; an offset whose start lies on or beyond
+   the window's edge is held there. Lengths from a plain callable (no kernel form) fall back
+   to ``scipy.optimize.least_squares`` with finite differences.
 
 Window and widening: an offset must lie within ``+-max_toffset`` (default 2 s) of the
 reference. When a coarse estimate lies beyond it, or a refined offset ends on it, the window is
