@@ -44,7 +44,7 @@ from bayesmeteor.solvers.velocity import average_velocity, fhav, initial_slope_g
 __all__ = ["DEFAULTS", "Context", "Fit", "resolve_options", "run_pipeline", "fit_event",
            "line_solver", "solution_of", "make_gravity", "lengths", "reject_outliers",
            "timing_step", "converge", "build_solution", "attach_orbit", "check_speed",
-           "timing_info"]
+           "timing_info", "StationLengths", "Kinematics", "kinematics", "end_row"]
 
 _ARCSEC = np.pi / 180.0 / 3600.0
 
@@ -212,37 +212,50 @@ def reject_outliers(rays: Rays, angle: np.ndarray, n_sigma: float = 3.0, min_kee
     return used
 
 
-def _lengths_fn(ctx: Context, rays: Rays, line: Line, grav: Gravity):
+class StationLengths:
     """``fn(j, dt)``: station ``j``'s model lengths ``-tau`` (used points) with its clock
     corrected by ``dt``: the station moved to the trial times by the rotation kernel and, for
     azimuth/altitude data, its lines of sight rotated with the Earth (RA/Dec ones are fixed to
-    the stars; the change of diurnal aberration is negligible)."""
-    c2i, pom, era0, rate = ctx.event.earth.kernel_arrays()
-    data = []
-    for j, sl in enumerate(rays.slices):
-        k = np.flatnonzero(rays.used[sl]) + sl.start
-        t_raw = np.ascontiguousarray(rays.t_raw[k])
-        itrs = np.ascontiguousarray(np.tile(rays.itrs[j], (k.size, 1)))
-        u = np.ascontiguousarray(rays.u[k])
-        los_itrs = None
-        if ctx.event.stations[j].directions == "azalt":
-            los_itrs = np.ascontiguousarray(ctx.event.earth.gcrs_to_itrs(u, rays.t[k]))
-        data.append((t_raw, itrs, u, los_itrs))
+    the stars; the change of diurnal aberration is negligible). One numba kernel
+    (:func:`bayesmeteor.models.kernels.station_lengths`) serves both the call and the timing
+    refinement, which evaluates it itself from :meth:`kernel_rows`."""
 
-    def fn(j, dt):
-        t_raw, itrs, u, los_itrs = data[j]
-        t = t_raw + dt
-        S = kernels.site_positions(itrs, t, c2i, pom, era0, rate)
-        if los_itrs is not None:
-            u = kernels.site_positions(los_itrs, t, c2i, pom, era0, rate)
-        return -kernels.bent_points(S, u, grav.drop(t), line.point, line.radiant)[1]
+    def __init__(self, ctx: Context, rays: Rays, line: Line, grav: Gravity):
+        self.earth = ctx.event.earth.kernel_arrays()
+        self.line = (np.ascontiguousarray(line.point, dtype=float),
+                     np.ascontiguousarray(line.radiant, dtype=float))
+        self.grav = grav.kernel_args()
+        self.data = []
+        for j, sl in enumerate(rays.slices):
+            k = np.flatnonzero(rays.used[sl]) + sl.start
+            t_raw = np.ascontiguousarray(rays.t_raw[k])
+            itrs = np.ascontiguousarray(np.tile(rays.itrs[j], (k.size, 1)))
+            u = np.ascontiguousarray(rays.u[k])
+            azalt = ctx.event.stations[j].directions == "azalt"
+            los_itrs = (np.ascontiguousarray(ctx.event.earth.gcrs_to_itrs(u, rays.t[k]))
+                        if azalt else u)
+            self.data.append((t_raw, itrs, u, los_itrs, azalt))
 
-    return fn
+    def __call__(self, j: int, dt: float) -> np.ndarray:
+        t_raw, itrs, u, los_itrs, azalt = self.data[j]
+        return kernels.station_lengths(t_raw, itrs, u, los_itrs, azalt, float(dt), *self.earth,
+                                       *self.line, *self.grav)
+
+    def kernel_rows(self, stations) -> tuple:
+        """The rows of ``stations`` concatenated for :func:`.timing_fit.refine_offsets`:
+        ``(azalt per station, itrs, u, los_itrs, *earth, P0, R, *gravity)``."""
+        def cat(i):
+            return np.ascontiguousarray(np.concatenate([self.data[j][i] for j in stations]))
+
+        azalt = np.array([self.data[j][4] for j in stations], dtype=np.bool_)
+        c2i, pom, era0, rate = self.earth
+        return (azalt, cat(1), cat(2), cat(3), np.ascontiguousarray(c2i),
+                np.ascontiguousarray(pom), float(era0), float(rate), *self.line, *self.grav)
 
 
 def timing_step(ctx: Context, rays: Rays, line: Line, grav: Gravity, grid: bool) -> TimingResult:
     """Clock offsets from the rays projected onto ``line`` (the stations moved to every trial
-    offset, see :func:`_lengths_fn`); ``grid`` brackets them first. Its ``rms_s`` is this
+    offset, see :class:`StationLengths`); ``grid`` brackets them first. Its ``rms_s`` is this
     project's smooth counterpart of WMPL's timing cost (usable e.g. to rank Monte Carlo runs)."""
     opts = ctx.opts
     fixed = ctx.fixed
@@ -253,7 +266,7 @@ def timing_step(ctx: Context, rays: Rays, line: Line, grav: Gravity, grid: bool)
                             reference=ctx.ref, fixed=fixed, max_toffset=window,
                             widen_to=ctx.widen_to(), degree=opts["timing_degree"],
                             initial=rays.offsets, grid=grid, names=rays.station_ids,
-                            lengths_fn=_lengths_fn(ctx, rays, line, grav))
+                            lengths_fn=StationLengths(ctx, rays, line, grav))
 
 
 def _fhav_speed(rays: Rays, proj) -> float:
@@ -395,13 +408,31 @@ def _point(lat, lon, h, t, L, k, **extra) -> dict:
             "t_s": float(t[k]), "length_m": float(L[k]), **extra}
 
 
-def build_solution(ctx: Context, method: str, velocity: str, rays: Rays, line: Line, grav: Gravity,
-                   info, ip: PlanesResult, timing: TimingResult | None, passes: int,
-                   n_rejected: int) -> Solution:
-    """The :class:`Solution` of a converged line: lengths, speeds (``velocity`` = "sliding" or
-    "fhav" picks v_init), per-point residuals and positions, begin/end, orbit. ``info`` is the
-    last LineFit (LoS) or PlanesResult (IP)."""
-    event, opts = ctx.event, ctx.opts
+@dataclass
+class Kinematics:
+    """The rays projected onto a line and the speeds from their lengths (the part of
+    :func:`build_solution` a Monte Carlo run needs too): projection, lengths ``L`` from the
+    begin row ``kb`` (m), per-station times and lengths, row weights, the sliding fit, FHAV
+    speed (m/s, signed) and the chosen ``v_init`` (m/s) with its intercept and sigma."""
+
+    proj: object
+    L: np.ndarray
+    kb: int
+    per_t: list
+    per_L: list
+    w_rows: np.ndarray
+    slide: object
+    v_fhav: float
+    c_fhav: float
+    v_init: float
+    c_init: float
+    v_sigma: float
+
+
+def kinematics(ctx: Context, rays: Rays, line: Line, grav: Gravity, velocity: str) -> Kinematics:
+    """:class:`Kinematics` of ``rays`` on ``line``; ``velocity`` ("sliding" or "fhav") picks
+    v_init."""
+    opts = ctx.opts
     proj = project(rays, line, grav)
     L, kb = lengths(rays, proj)
     used = rays.used
@@ -419,6 +450,31 @@ def build_solution(ctx: Context, method: str, velocity: str, rays: Rays, line: L
         v_init, c_init, v_sig = abs(v_fh), c_fh, float("nan")
     else:
         v_init, c_init, v_sig = slide.v, slide.c, slide.sigma_v
+    return Kinematics(proj, L, kb, per_t, per_L, w_rows, slide, float(v_fh), float(c_fh),
+                      float(v_init), float(c_init), float(v_sig))
+
+
+def end_row(rays: Rays, L: np.ndarray) -> int:
+    """Row of the end point: of the stations' last used points, the one farthest along the
+    track (the first such station on a tie, as :func:`build_solution`)."""
+    lasts = [sl.start + int(np.flatnonzero(rays.used[sl])[-1]) for sl in rays.slices
+             if rays.used[sl].any()]
+    return lasts[int(np.argmax([L[k] for k in lasts]))]
+
+
+def build_solution(ctx: Context, method: str, velocity: str, rays: Rays, line: Line, grav: Gravity,
+                   info, ip: PlanesResult, timing: TimingResult | None, passes: int,
+                   n_rejected: int) -> Solution:
+    """The :class:`Solution` of a converged line: lengths, speeds (``velocity`` = "sliding" or
+    "fhav" picks v_init), per-point residuals and positions, begin/end, orbit. ``info`` is the
+    last LineFit (LoS) or PlanesResult (IP)."""
+    event, opts = ctx.event, ctx.opts
+    k = kinematics(ctx, rays, line, grav, velocity)
+    proj, L, kb, per_t, per_L, w_rows, slide = (k.proj, k.L, k.kb, k.per_t, k.per_L, k.w_rows,
+                                                k.slide)
+    v_fh, v_init, c_init, v_sig = k.v_fhav, k.v_init, k.c_init, k.v_sigma
+    used = rays.used
+    t = rays.t
     lag = L - (v_init * t + c_init)
 
     # Residual decompositions.
