@@ -47,11 +47,12 @@ MODELS: dict[str, str | type] = {
     "mpf-const": "bayesmeteor.inference.likelihoods.kinematic:MPFConstModel",
     "mpf-linear": "bayesmeteor.inference.likelihoods.kinematic:MPFLinearModel",
     "mpf-exp": "bayesmeteor.inference.likelihoods.kinematic:MPFExpModel",
+    "ablation": "bayesmeteor.inference.likelihoods.ablation:AblationModel",
     "toy-gaussian": "bayesmeteor.inference.likelihoods.base:GaussianToyModel",
 }
 """Likelihood models: name -> Model subclass."""
 
-EVENT_MODELS: list[str] = ["ip", "los", "mpf-const", "mpf-linear", "mpf-exp"]
+EVENT_MODELS: list[str] = ["ip", "los", "mpf-const", "mpf-linear", "mpf-exp", "ablation"]
 """The models of meteor events (a ``"bayes-<model>"`` solver each); the others (toy models)
 take no event."""
 

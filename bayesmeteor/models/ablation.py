@@ -98,6 +98,7 @@ _CURVATURE = {"none": 0, "exact": 1, "wmpl": 2}
 _LUM_DECEL = {"drag": 0, "wmpl": 1, "none": 2}
 _COLD_STOP = {"after_heating": 0, "wmpl": 1}
 _ABLATION = {"langmuir": 0, "sigma": 1}
+_INTEGRATORS = ("rk4", "dopri5")
 _REASONS = ("running", "mass", "cooled", "escaped", "nan", "ground", "slow", "max_steps")
 
 
@@ -223,6 +224,11 @@ class AblationSettings:
         g0: gravity at the surface [m/s^2], scaled by (R / (R + h))^2; 0 switches it off.
         stiff_lambda_dt: a step is split into RK4 sub-steps when (local decay rate) * dt exceeds
             this value [-] (RK4 is stable below 2.8); only the last ~20 % of the mass needs it.
+        integrator: "rk4" (default: fixed steps of dt) or "dopri5" (adaptive Dormand-Prince
+            steps of :mod:`bayesmeteor.models.single_body`, the ablation likelihood's kernel,
+            recorded on the same grid by its dense output; same rows and termination rules).
+        rtol: relative tolerance of "dopri5" (absolute ones: 1e-7 m, 1e-7 m/s, 1e-10 of the
+            initial mass, 1e-6 K).
     """
 
     dt: float = 1.0e-3
@@ -240,6 +246,8 @@ class AblationSettings:
     ablation: str = "langmuir"
     g0: float = G0
     stiff_lambda_dt: float = 0.5
+    integrator: str = "rk4"
+    rtol: float = 1e-10
 
     def __post_init__(self):
         _check(self, "dt", "s", hi=10.0)
@@ -252,6 +260,10 @@ class AblationSettings:
         _check(self, "v_min", "m/s")
         _check(self, "stiff_lambda_dt", "", hi=2.5)
         _check(self, "g0", "m/s^2", lo_ok=True, hi=100.0)
+        _check(self, "rtol", "", hi=1e-3)
+        if self.integrator not in _INTEGRATORS:
+            raise ValidationError(f"AblationSettings.integrator must be one of "
+                                  f"{list(_INTEGRATORS)}, got {self.integrator!r}")
         if not (isinstance(self.max_steps, (int, np.integer)) and self.max_steps > 0):
             raise ValidationError(f"AblationSettings.max_steps must be a positive int, "
                                   f"got {self.max_steps!r}")
@@ -587,9 +599,17 @@ def simulate_ablation(params: MeteoroidParams, atmosphere: AtmosphereTable | Non
     # first guess of the row count: straight flight down to 60 km, doubled on demand
     path = max(st.h_init - 60.0e3, 1.0e3) / max(math.cos(z), 0.05)
     cap = int(min(st.max_steps + 1, 200_000, 1.2 * path / params.v_inf / st.dt + 64))
-    rows, code, n_sub = _integrate(y0, _param_vector(params, st), st.dt, atm.h0, atm.dh,
-                                   atm.coeffs, lims, int(st.max_steps), max(cap, 16),
-                                   st.stiff_lambda_dt)
+    if st.integrator == "dopri5":
+        from bayesmeteor.models.single_body import integrate_polar
+
+        atol = np.array([1e-7, 1e-7, 1e-7, 1e-7, 1e-10 * params.mass, 1e-6])
+        rows, code, n_sub = integrate_polar(y0, _param_vector(params, st), st.dt, atm.h0,
+                                            atm.dh, atm.coeffs, lims, int(st.max_steps),
+                                            max(cap, 16), st.rtol, atol)
+    else:
+        rows, code, n_sub = _integrate(y0, _param_vector(params, st), st.dt, atm.h0, atm.dh,
+                                       atm.coeffs, lims, int(st.max_steps), max(cap, 16),
+                                       st.stiff_lambda_dt)
     cols = [np.ascontiguousarray(rows[:, j]) for j in range(_NCOL)]
     t, s, h, v, m, temp, lum, a_d, mloss, vh, vv = cols
     with np.errstate(divide="ignore"):

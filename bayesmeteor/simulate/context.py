@@ -64,6 +64,11 @@ class SimulationOptions:
         Apply the cross-track gravity drop.
     truth_detail : bool
         Store the true per-frame positions, lengths and speeds in the truth block.
+    ablation_model : callable or None
+        Replaces :func:`bayesmeteor.models.ablation.simulate_ablation` (same signature
+        ``(params, atmosphere, settings=...) -> AblationResult``; picklable for workers), e.g.
+        a :class:`bayesmeteor.models.ablation_variants.AblationVariant` (another luminous
+        efficiency, the constant-sigma law, a fragmenting body) for robustness studies.
     """
 
     noise: bool = True
@@ -85,6 +90,7 @@ class SimulationOptions:
     ablation_dt_s: float = 1e-3
     gravity: bool = True
     truth_detail: bool = False
+    ablation_model: object = None
 
     def __post_init__(self):
         if self.directions not in ("radec", "azalt"):
@@ -99,6 +105,9 @@ class SimulationOptions:
             raise ValidationError("min_points must be >= 3 and min_stations >= 2")
         if self.max_attempts < 1 or self.stall_attempts < 1:
             raise ValidationError("max_attempts and stall_attempts must be >= 1")
+        if self.ablation_model is not None and not callable(self.ablation_model):
+            raise ValidationError("ablation_model must be None or a callable "
+                                  "(params, atmosphere, settings=...) -> AblationResult")
 
 
 @dataclass

@@ -149,6 +149,9 @@ def _attempt_shower(ctx: Context, rng, stats: Counter) -> MeteorRecord | None:
            "ablation_coeff_s2_km2": sh.ablation_coeff_s2_km2,
            "heat_of_ablation_j_kg": sh.heat_of_ablation_j_kg, "dt_s": opts.ablation_dt_s,
            "atmosphere": res.atmosphere_source, "h_init_m": H_TOP_M}
+    if opts.ablation_model is not None:
+        am = opts.ablation_model
+        dyn["ablation_model"] = am.describe() if hasattr(am, "describe") else repr(am)
     return MeteorRecord(eo1, obs2, offsets, rg, vg, r2, x_b, t_ref, float(v2),
                         res.params.v_inf, lam, dyn, mass, dens)
 
@@ -159,7 +162,8 @@ def _ablate(ctx, mass, dens, vg, top, r_app, atm):
     params = MeteoroidParams(mass=mass, density=dens, v_inf=v_top, zenith_angle=zc,
                              q=ctx.shower.heat_of_ablation_j_kg,
                              P0m=ctx.system.stations[0].p0m_w)
-    return simulate_ablation(params, atm, settings=ctx.settings)
+    run = ctx.options.ablation_model or simulate_ablation
+    return run(params, atm, settings=ctx.settings)
 
 
 def _draw_offsets(ctx, rng) -> np.ndarray:

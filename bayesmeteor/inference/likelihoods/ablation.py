@@ -1,0 +1,556 @@
+"""Physical ablation likelihood ``"ablation"``: every line of sight (and, where given, every
+magnitude) against a single body that enters the atmosphere at ``h_top`` (180 km) and
+decelerates and ablates by the equations of :mod:`bayesmeteor.models.ablation` in the
+atmosphere of the event's place and time.
+
+Why: every kinematic model measures the speed at the first detected point, and a faint meteor
+has already lost 0.1-0.3 km/s to drag above it. The deceleration observed on the track fixes the
+body's drag per unit air density (``a_d = B rho_a v^2``); above the first point the drag falls
+with the air density, so the speed lost there is ``~ a_first H / (v cos z)`` and follows from the
+data and the atmosphere, with the model's uncertainty.
+
+Model (:mod:`.ablation_kernel`, :func:`bayesmeteor.models.single_body.integrate_line`): the body
+is at ``P`` with speed ``v_mid`` at the anchor time ``t_a`` (the middle of the observed span),
+moving along ``-R``; the line equations (drag ``B mu^(-1/3) rho_a v^2`` with ``B = Gamma A
+rho_m^(-2/3) m^(-1/3)``, constant-sigma ablation ``d ln m / dt = -sigma v a_d``, along-track
+two-body gravity) are integrated with adaptive Dormand-Prince steps backward to ``h_top`` and
+forward over the track; the positions get the MPF kernel's cross-track gravity drop; residuals
+are the MPF likelihood's two angles per ray (clock offsets and Earth rotation included).
+Magnitudes: ``-2.5 log10(tau (|dm/dt| v^2/2 + m v a_d) / P0m) + 5 log10(range / 100 km)``
+(apparent; ``magnitudes="absolute"`` drops the range term), Gaussian with a noise scale per
+station. Without magnitudes the model runs on the angles alone (``ln_tau`` is then not a
+parameter and the mass is set by its prior only through ``B``).
+
+Parameters (``param_names``)
+----------------------------
+``xi, eta`` (rad), ``x, y, z`` (m)
+    Radiant (tangent plane of the MPF radiant at ``t_a``) and position at ``t_a``, as
+    :mod:`.kinematic`.
+``v_mid`` (m/s)
+    Speed at ``t_a``. ``v_inf`` (the speed at ``h_top``) is derived: the posterior is close to
+    Gaussian in ``v_mid`` and the deceleration, not in ``v_inf``.
+``ln_m`` (log kg), ``ln_rho`` (log kg/m^3), ``ln_gamma_a``, ``ln_sigma`` (log s^2/m^2),
+``ln_tau`` (with magnitudes)
+    Mass at ``t_a``, bulk density, drag coefficient times shape factor (Gamma A), ablation
+    coefficient and luminous efficiency. The angles fix ``B`` (and ``sigma``), the magnitudes
+    ``tau m``; the rest follows from the priors (a flat, linear direction in these logs).
+``dt_<station>`` (s), ``sigma_<station>`` (rad), ``sigma_mag_<station>`` (mag)
+    Clock corrections of the stations the MPF solution freed, angular and photometric noise.
+
+Default priors (:meth:`AblationModel.default_priors`; override with ``priors=``): isotropic
+radiant; ``x, y, z`` uniform within +-100 km; ``v_mid`` uniform 1-73 km/s, with the support
+``v_inf`` in [escape speed at ``h_top``, 73 km/s] (``v_bounds`` on ``v_inf``); ``ln_m`` uniform
+on [ln 1e-10, ln 1e4] (log-uniform mass); ``ln_rho`` uniform on [ln 100, ln 8000] (cometary to
+iron); ``ln_gamma_a`` normal, median 1.21 (a sphere with Gamma = 1, WMPL's), sigma 0.35;
+``ln_sigma`` uniform on [ln 1e-9, ln 1e-6] (0.001-1 s^2/km^2); ``ln_tau`` normal, median 0.7 %
+(WMPL's and Campbell-Brown & Koschny's value), sigma 1.0 (a factor 2.7: published luminous
+efficiencies of faint meteors range over ~0.1-5 %); clock corrections uniform within
++-``max_toffset``; noise scales log-normal around their nominal (angles as every ray model;
+magnitudes ``sigma_mag`` 0.2 mag, ``sigma_mag_log`` 1.0).
+
+Derived (every draw): the names of :data:`~.base.DERIVED_NAMES`, computed at the begin point
+(the first used frame of the MPF begin station) from the modelled position and velocity
+direction there, the geocentric speed from energy conservation ``V_g^2 = v_inf^2 - 2 GM /
+r_top``; ``v_init`` is the modelled speed at the begin point. Also ``v_inf`` (km/s, at
+``h_top``), ``m0`` (kg, at ``h_top``), ``rho`` (kg/m^3), ``sigma`` (s^2/km^2), ``lum_eff``
+(with magnitudes) and ``dv_before_first_point`` (km/s: the two-body speed at the begin point
+minus the modelled one, i.e. the drag loss above it).
+
+Where the single body fails: fragmentation and erosion (most CAMO meteors) make the
+deceleration grow faster than the air density; the fit then compromises and the extrapolation
+above the first point may be biased (benchmarks/bench_ablation_likelihood.py measures it on a
+fragmenting body). The drag above ``h_top`` is neglected (< 1 m/s for ``B`` < 1 m^2/kg).
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+
+import numpy as np
+
+from bayesmeteor.errors import ValidationError
+from bayesmeteor.inference.likelihoods import ablation_kernel as K
+from bayesmeteor.inference.likelihoods.derived import geometry_warnings, orbit_quantities
+from bayesmeteor.inference.likelihoods.geometric import (
+    RadiantPrior,
+    RayModel,
+    prior_precision,
+)
+from bayesmeteor.inference.likelihoods.kinematic import MPF_POINT_DEFAULTS, V_MIN_DECELERATED_M_S
+from bayesmeteor.inference.priors import (
+    V_MAX_HELIO_M_S,
+    LogNormal,
+    Normal,
+    PriorSet,
+    Uniform,
+    tangent_basis,
+)
+from bayesmeteor.models.single_body import LINE_ATOL
+
+__all__ = ["AblationModel", "H_TOP_M", "DEFAULT_P0M_W", "ABLATION_DERIVED_UNITS",
+           "event_atmosphere", "height_sphere"]
+
+H_TOP_M = 180.0e3
+"""Height [m] at which ``v_inf`` is defined (the simulator's and WMPL's start height)."""
+DEFAULT_P0M_W = 840.0
+"""Power of a zero-magnitude meteor [W] when neither the option nor the station gives one
+(WMPL's MetSim default)."""
+_V_MIN_ODE = 1000.0
+_LN_TAU0, _SIG_LN_TAU = math.log(0.007), 1.0
+_LN_GA0, _SIG_LN_GA = math.log(1.21), 0.35
+_RHO_RANGE = (100.0, 8000.0)
+_M_RANGE = (1e-10, 1e4)
+_SIGMA_RANGE = (1e-9, 1e-6)
+_PHYS = ("v_mid", "ln_m", "ln_rho", "ln_gamma_a", "ln_sigma")
+_PHYS_UNITS = ("m/s", "log(kg)", "log(kg/m^3)", "log(1)", "log(s^2/m^2)")
+
+ABLATION_DERIVED_UNITS = {
+    "ra_g": "deg", "dec_g": "deg", "vg": "km/s", "v_init": "km/s", "ra_app": "deg",
+    "dec_app": "deg", "a": "AU", "e": "1", "i": "deg", "q": "AU", "omega": "deg",
+    "node": "deg", "v_inf": "km/s", "m0": "kg", "rho": "kg/m^3", "sigma": "s^2/km^2",
+    "lum_eff": "1", "dv_before_first_point": "km/s"}
+"""Units of the ablation model's derived variables."""
+
+
+@functools.lru_cache(maxsize=16)
+def _msis_table(minute_iso: str, lat: float, lon: float):
+    from bayesmeteor.models.atmosphere import AtmosphereTable
+
+    return AtmosphereTable.from_msis(minute_iso, lat, lon, h_min=20e3, h_max=260e3, dh=200.0)
+
+
+def event_atmosphere(spec, when, lat_deg: float, lon_deg: float):
+    """The air-density table of ``spec``: ``"msis"`` (NRLMSISE-00 at the place and the minute
+    of ``when``, 20-260 km every 200 m; cached), ``"polynomial"`` (WMPL's fit) or an
+    :class:`~bayesmeteor.models.atmosphere.AtmosphereTable`."""
+    from bayesmeteor.models.atmosphere import AtmosphereTable, default_atmosphere
+
+    if isinstance(spec, AtmosphereTable):
+        return spec
+    if spec == "polynomial":
+        return default_atmosphere()
+    if spec == "msis":
+        iso = when.utc.strftime("%Y-%m-%dT%H:%M:00")
+        return _msis_table(iso, round(float(lat_deg), 2), round(float(lon_deg), 2))
+    raise ValidationError(f"atmosphere = {spec!r}: use 'msis', 'polynomial' or an "
+                          "AtmosphereTable")
+
+
+def height_sphere(event, X_gcrs, t_s):
+    """Centre (GCRS, m) and radius N (m) of the sphere the likelihood measures heights from:
+    centred on the polar axis where the ellipsoid normal through ``X_gcrs`` (at time ``t_s``)
+    meets it, radius the prime-vertical radius of curvature at that latitude; the point's
+    distance from the centre minus N is its geodetic height."""
+    from bayesmeteor.observations import frames
+
+    eo = event.earth
+    lat, _, _ = frames.itrs_to_geodetic(eo.gcrs_to_itrs(np.asarray(X_gcrs, float), t_s))
+    phi = math.radians(float(lat))
+    e2 = frames.WGS84_F * (2.0 - frames.WGS84_F)
+    N = frames.WGS84_A / math.sqrt(1.0 - e2 * math.sin(phi) ** 2)
+    centre = eo.itrs_to_gcrs(np.array([0.0, 0.0, -e2 * N * math.sin(phi)]), t_s)
+    return np.asarray(centre, float), float(N)
+
+
+class AblationModel(RayModel):
+    """The physical ablation likelihood (module docstring).
+
+    Parameters
+    ----------
+    event : bayesmeteor.Event
+    point : Solution, optional
+        The classical ``mpf-linear`` solution (computed if not given, with ``solver_options``
+        and :data:`~.kinematic.MPF_POINT_DEFAULTS`): rays, outlier mask, clock offsets, the
+        starting trajectory.
+    atmosphere : "msis", "polynomial" or AtmosphereTable
+        Air density (default NRLMSISE-00 at the begin point's place and the event's minute,
+        F10.7 = 150, Ap = 4).
+    h_top_m : float
+        Height where ``v_inf`` is defined (180 km).
+    magnitudes : "apparent", "absolute" or "none"
+        How the stations' magnitudes are read (``"none"``: angles only).
+    p0m_w : float or {station: W}
+        Power of a zero-magnitude meteor (default: the station's ``meta["p0m_w"]``, else
+        :data:`DEFAULT_P0M_W`).
+    sigma_mag, sigma_mag_log : float
+        Centre (mag) and log-width of the magnitude noise priors.
+    v_bounds : (lo, hi), optional
+        Support of ``v_inf`` (m/s; default escape speed .. 73 km/s).
+    rtol : float
+        Relative tolerance of the integration (added to the absolute ones, default 0).
+    noise, nu, noise_scales, sigma_arcsec, sigma_log, max_line_offset_m :
+        As every ray model (:class:`~.geometric.RayModel`).
+    """
+
+    name = "ablation"
+    residual_dim = 2
+    _method = "mpf-linear"
+    derived_units = ABLATION_DERIVED_UNITS
+    OPTIONS = RayModel.OPTIONS | {"atmosphere": "msis", "h_top_m": H_TOP_M,
+                                  "magnitudes": "apparent", "p0m_w": None, "sigma_mag": 0.2,
+                                  "sigma_mag_log": 1.0, "v_bounds": None, "rtol": 0.0}
+
+    def __init__(self, event, *, point=None, solver_options=None, atmosphere="msis",
+                 h_top_m=H_TOP_M, magnitudes="apparent", p0m_w=None, sigma_mag=0.2,
+                 sigma_mag_log=1.0, v_bounds=None, rtol=0.0, **options):
+        bad = sorted(set(options) - set(RayModel.OPTIONS))
+        if bad:
+            raise ValidationError(f"unknown ablation model option(s) {bad}; known: "
+                                  f"{sorted(self.OPTIONS)}")
+        if magnitudes not in ("apparent", "absolute", "none"):
+            raise ValidationError(f"magnitudes = {magnitudes!r}: use 'apparent', 'absolute' "
+                                  "or 'none'")
+        for nm, val in (("h_top_m", h_top_m), ("sigma_mag", sigma_mag),
+                        ("sigma_mag_log", sigma_mag_log)):
+            if not (math.isfinite(float(val)) and float(val) > 0):
+                raise ValidationError(f"{nm} = {val!r} must be finite and > 0")
+        if not (math.isfinite(float(rtol)) and 0.0 <= float(rtol) < 1e-3):
+            raise ValidationError(f"rtol = {rtol!r} must be in [0, 1e-3)")
+        sol = point if point is not None else self.compute_point(event, solver_options)
+        mp = sol.extra.get("mpf")
+        if mp is None or mp.get("model") != "linear":
+            raise ValidationError("the point solution of an 'ablation' posterior must be an "
+                                  "'mpf-linear' Solution")
+        self.point = sol
+        from bayesmeteor.models.kinematics import get_model
+        from bayesmeteor.models.mpf import MPFData
+        from bayesmeteor.models.rays import build_rays
+
+        ids = list(event.station_ids)
+        used = np.concatenate([st.used for st in sol.stations])
+        dt_all = np.array([sol.time_offsets_s[sid] for sid in ids])
+        rays = build_rays(event, dt_all, used=used)
+        self._setup_rays(event, rays, used, np.zeros(used.size), **options)
+        opts = sol.options
+        gf = float(opts.get("gravity_factor", 1.0)) if opts.get("gravity", True) else 0.0
+        t_ref = float(mp["t_ref_s"])
+        lin = get_model("linear")
+        self.data = MPFData.from_rays(event, rays, self.rows, lin, t_ref, gravity_factor=gf,
+                                      gravity_model="integrated", weights=np.ones(rays.t.size))
+        self.free = np.array([ids.index(n[3:]) for n in mp["names"] if n.startswith("dt_")],
+                             dtype=np.int64)
+        self.dt_fixed = np.ascontiguousarray(dt_all, dtype=float)
+        self.max_toffset = float(opts.get("max_toffset", 1.0))
+        # anchor: the middle of the observed span, on the MPF trajectory
+        self.t_a = 0.5 * (float(self.t.min()) + float(self.t.max()))
+        k = mp["kinematics"]
+        kin = np.array([k["v_m_s"], k["a1_m_s2"], k["t0_model_s"]], float)
+        phys = np.concatenate([mp["position_ref_gcrs_m"], mp["radiant_ref_gcrs"], kin, dt_all])
+        Xa, Va = self.data.positions(phys, self.t_a)
+        Xa, Va = Xa[0], Va[0]
+        r0 = -Va / np.linalg.norm(Va)
+        basis = tangent_basis(r0)
+        self.frame = np.ascontiguousarray(np.stack([Xa, basis[0], basis[1], basis[2]]))
+        self.v_mpf = float(np.linalg.norm(Va))
+        tau_a = self.t_a - t_ref
+        self.decel_mpf = float(kin[1]) if tau_a > kin[2] else 0.0
+        # atmosphere and the height sphere at the anchor
+        from astropy.time import TimeDelta
+
+        from bayesmeteor.observations import frames
+
+        eo = event.earth
+        lat, lon, h_a = frames.itrs_to_geodetic(eo.gcrs_to_itrs(Xa, self.t_a))
+        self.height_m = float(h_a)
+        when = event.reference_utc + TimeDelta(self.t_a, format="sec")
+        self.atmosphere = event_atmosphere(atmosphere, when, float(lat), float(lon))
+        self.centre, self.n_curv = height_sphere(event, Xa, self.t_a)
+        self.h_top = float(h_top_m)
+        if v_bounds is not None:
+            lo, hi = (float(v) for v in v_bounds)
+            if not (0 <= lo < hi):
+                raise ValidationError(f"v_bounds = {v_bounds!r} must be (lo, hi) m/s, lo < hi")
+            self.v_lo, self.v_hi = lo, hi
+        else:
+            self.v_lo, self.v_hi = 0.0, V_MAX_HELIO_M_S
+        self.rtol = float(rtol)
+        self._setup_magnitudes(event, rays, magnitudes, p0m_w)
+        self.sigma_mag0, self.sigma_mag_log = float(sigma_mag), float(sigma_mag_log)
+        jb = ids.index(sol.begin["station"])
+        self.begin_station = jb
+        self.t_raw_begin = float(self.t_raw[self.station == jb][0])
+        self.gfactor = gf
+        names = ("xi", "eta", "x", "y", "z") + _PHYS + (("ln_tau",) if self.has_mags else ())
+        self._core_names = names + tuple(f"dt_{ids[j]}" for j in self.free)
+        self._core_units = (("rad", "rad", "m", "m", "m") + _PHYS_UNITS
+                            + (("log(1)",) if self.has_mags else ()) + ("s",) * self.free.size)
+        self._sig_fixed = np.full(len(ids), 1e-4)
+        self._pack()
+        from bayesmeteor.inference.likelihoods.ablation_start import start_point
+
+        self._core0 = start_point(self)
+        self._finish_noise()
+        nc = len(self._core_names)
+        if self.has_mags:
+            self.sigma_mag_names = tuple(f"sigma_mag_{ids[j]}" for j in self.mag_stations)
+            if not self.fixed_noise:
+                self.param_names = self.param_names + self.sigma_mag_names
+                self.param_units = self.param_units + ("mag",) * len(self.mag_stations)
+        else:
+            self.sigma_mag_names = ()
+        self._i_sigm = (nc + len(ids)) if (self.has_mags and not self.fixed_noise) else -1
+        self.sigma_mag_mle = self._mag_rms(self._core0)
+        self._pack()
+
+    # -- setup helpers
+    def _setup_magnitudes(self, event, rays, kind, p0m_w):
+        ids = list(event.station_ids)
+        mags = np.full(self.rows.size, np.nan)
+        if kind != "none":
+            for j, st in enumerate(event.stations):
+                if st.mag is None:
+                    continue
+                rows = np.flatnonzero(self.station == j)
+                mags[rows] = np.asarray(st.mag, float)[self.rows[rows] - rays.slices[j].start]
+        ok = np.isfinite(mags)
+        self.mag_row = np.ascontiguousarray(np.flatnonzero(ok), dtype=np.int64)
+        self.mag_obs = np.ascontiguousarray(mags[ok])
+        present = sorted(set(self.station[self.mag_row].tolist()))
+        self.mag_stations = np.array(present, dtype=np.int64)
+        self.mag_sidx = np.full(len(ids), -1, dtype=np.int64)
+        self.mag_sidx[self.mag_stations] = np.arange(len(present))
+        self.has_mags = self.mag_row.size > 0
+        self.mag_kind = 0 if kind == "apparent" else 1
+        user = p0m_w if isinstance(p0m_w, dict) else (
+            {} if p0m_w is None else {sid: p0m_w for sid in ids})
+        unknown = sorted(set(user) - set(ids))
+        if unknown:
+            raise ValidationError(f"p0m_w given for unknown station(s) {unknown}")
+        p0 = np.empty(len(ids))
+        for j, st in enumerate(event.stations):
+            val = user.get(st.id, (st.meta or {}).get("p0m_w", DEFAULT_P0M_W))
+            if not (isinstance(val, int | float) and math.isfinite(val) and val > 0):
+                raise ValidationError(f"station {st.id!r}: P0m = {val!r} W must be a positive "
+                                      "number")
+            p0[j] = float(val)
+        self.p0m_w = p0
+
+    def _pack(self):
+        d = self.data
+        sigm = (self.sigma_mag_nominal if hasattr(self, "sigma_mag_nominal")
+                else np.full(self.mag_stations.size, self.sigma_mag0))
+        self._packed = K.pack(
+            t_a=self.t_a, era0=d.era0, rate=d.rate, gm=d.gm, gfactor=self.gfactor, nu=self.nu,
+            lss=2.0 * self._log_scale_sum, h_top=self.h_top, v_max=self.v_hi,
+            n_curv=self.n_curv, atm=self.atmosphere, h_first=0.02, rtol=self.rtol,
+            v_min=_V_MIN_ODE, v_lo=self.v_lo, frame=self.frame, centre=self.centre,
+            atol=LINE_ATOL, dt_fixed=self.dt_fixed, sig_fixed=self._sig_fixed,
+            sigm_fixed=sigm, ln_p0m=np.log(self.p0m_w), c2i=d.c2i, pom=d.pom, itrs=d.itrs,
+            t_raw=d.t_raw, scale=self.scale, u=d.u, e1=d.e1, e2=d.e2, mag_obs=self.mag_obs,
+            n_stations=len(self.station_ids), free=self.free, i_sig=getattr(self, "_i_sig", -1),
+            i_sigm=getattr(self, "_i_sigm", -1), family=self.family,
+            i_tau=K.N_PHYS if self.has_mags else -1, mag_kind=self.mag_kind,
+            gmode=d.gmode, max_steps=400, station=self.station, earth_fixed=d.earth_fixed,
+            mag_row=self.mag_row, mag_sidx=self.mag_sidx)
+
+    def _mag_rms(self, core):
+        if not self.has_mags:
+            return np.zeros(0)
+        _, mres = self.all_residuals(core)
+        out = np.empty(self.mag_stations.size)
+        for i, j in enumerate(self.mag_stations):
+            r = mres[self.station[self.mag_row] == j]
+            out[i] = max(float(np.sqrt(np.mean(r ** 2))), 1e-3) if r.size else self.sigma_mag0
+        return out
+
+    # -- point solution
+    @classmethod
+    def compute_point(cls, event, solver_options=None):
+        """The classical ``mpf-linear`` Solution this model starts from."""
+        from bayesmeteor.methods import solve
+
+        opts = dict(MPF_POINT_DEFAULTS) | dict(solver_options or {})
+        return solve(event, cls._method, seed=0, **opts)
+
+    @staticmethod
+    def solution_of_point(point):
+        return point
+
+    @classmethod
+    def point_method_name(cls) -> str:
+        return cls._method
+
+    # -- residuals
+    def all_residuals(self, core) -> tuple[np.ndarray, np.ndarray]:
+        """Angular (n, 2) rad and magnitude (n_mag,) residuals of the core parameters (NaN if
+        the integration fails there)."""
+        th = np.zeros(len(self._core_names) + len(self.station_ids)
+                      + self.mag_stations.size)
+        th[:len(core)] = core
+        res = np.full((self.t.size, 2), np.nan)
+        mres = np.full(self.mag_row.size, np.nan)
+        st = K.ablation_residuals(np.ascontiguousarray(th), *self._packed, res, mres)
+        if st != 0:
+            res[:] = np.nan
+            mres[:] = np.nan
+        return res, mres
+
+    def core_residuals(self, core):
+        return self.all_residuals(np.asarray(core, float))[0]
+
+    def core_initial(self):
+        return self._core0.copy()
+
+    def core_steps(self):
+        return np.array([1e-8, 1e-8, 1e-2, 1e-2, 1e-2, 1e-2, 1e-4, 1e-4, 1e-4, 1e-4]
+                        + [1e-4] * int(self.has_mags) + [1e-6] * self.free.size)
+
+    def _loglike(self, theta):
+        return K.ablation_loglike_packed(theta, *self._packed)
+
+    # -- noise and the Laplace start
+    def sigmas_mag(self, theta) -> np.ndarray:
+        if self._i_sigm < 0:
+            return self.sigma_mag_nominal.copy()
+        return np.asarray(theta, float)[self._i_sigm:self._i_sigm + self.mag_stations.size]
+
+    def initial_point(self) -> np.ndarray:
+        x = super().initial_point()
+        if self._i_sigm >= 0:
+            x = np.concatenate([x, self.sigma_mag_mle])
+        return x
+
+    @property
+    def sigma_mag_nominal(self) -> np.ndarray:
+        return np.full(self.mag_stations.size, self.sigma_mag0)
+
+    def fisher_information(self, theta=None) -> np.ndarray:
+        """Gauss-Newton information of the angles and magnitudes (central differences of
+        :meth:`all_residuals`) plus ``2 d n_j / sigma_j^2`` for every noise scale."""
+        theta = self.initial_point() if theta is None else np.asarray(theta, float)
+        nc = len(self._core_names)
+        core = theta[:nc]
+        steps = self.core_steps()
+        r0, m0 = self.all_residuals(core)
+        J = np.empty((r0.size, nc))
+        Jm = np.empty((m0.size, nc))
+        for i in range(nc):
+            dp = np.zeros(nc)
+            dp[i] = steps[i]
+            rp, mp_ = self.all_residuals(core + dp)
+            rm, mm = self.all_residuals(core - dp)
+            J[:, i] = (rp - rm).ravel() / (2.0 * steps[i])
+            Jm[:, i] = (mp_ - mm) / (2.0 * steps[i])
+        J = np.nan_to_num(J)
+        Jm = np.nan_to_num(Jm)
+        sig = self.sigmas(theta)
+        w = np.repeat(1.0 / (sig[self.station] * self.scale) ** 2, 2)
+        f = (self.nu + 2.0) / (self.nu + 4.0) if self.family == 1 else 1.0
+        F = np.zeros((self.ndim, self.ndim))
+        F[:nc, :nc] = f * (J.T * w) @ J
+        if self.has_mags:
+            sm = self.sigmas_mag(theta)
+            wm = 1.0 / sm[self.mag_sidx[self.station[self.mag_row]]] ** 2
+            fm = (self.nu + 1.0) / (self.nu + 3.0) if self.family == 1 else 1.0
+            F[:nc, :nc] += fm * (Jm.T * wm) @ Jm
+        if not self.fixed_noise:
+            for j in range(len(self.station_ids)):
+                F[nc + j, nc + j] = f * 4.0 * self.n_points[j] / sig[j] ** 2
+            if self._i_sigm >= 0:
+                sm = self.sigmas_mag(theta)
+                for i, j in enumerate(self.mag_stations):
+                    nj = int(np.sum(self.station[self.mag_row] == j))
+                    F[self._i_sigm + i, self._i_sigm + i] = 2.0 * nj / sm[i] ** 2
+        return F
+
+    def initial_covariance(self, priors: PriorSet | None = None) -> np.ndarray:
+        F = self.fisher_information()
+        pri = priors if priors is not None else self.default_priors()
+        prec = np.array([prior_precision(pri[n]) for n in self.param_names])
+        H = F + np.diag(prec)
+        scale = np.sqrt(np.maximum(np.diag(H), 1e-300))
+        Hn = H / np.outer(scale, scale) + 1e-12 * np.eye(self.ndim)
+        cov = np.linalg.inv(Hn) / np.outer(scale, scale)
+        return 0.5 * (cov + cov.T)
+
+    # -- priors
+    def core_priors(self):
+        lim = self.max_line_offset_m
+        out = {("xi", "eta"): RadiantPrior(self.frame[1]), "x": Uniform(-lim, lim),
+               "y": Uniform(-lim, lim), "z": Uniform(-lim, lim),
+               "v_mid": Uniform(V_MIN_DECELERATED_M_S, V_MAX_HELIO_M_S),
+               "ln_m": Uniform(*np.log(_M_RANGE)), "ln_rho": Uniform(*np.log(_RHO_RANGE)),
+               "ln_gamma_a": Normal(_LN_GA0, _SIG_LN_GA),
+               "ln_sigma": Uniform(*np.log(_SIGMA_RANGE))}
+        if self.has_mags:
+            out["ln_tau"] = Normal(_LN_TAU0, _SIG_LN_TAU)
+        for n in self._core_names:
+            if n.startswith("dt_"):
+                out[n] = Uniform(-self.max_toffset, self.max_toffset)
+        return out
+
+    def noise_priors(self) -> dict:
+        out = super().noise_priors()
+        if self._i_sigm >= 0:
+            out |= {n: LogNormal(self.sigma_mag0, self.sigma_mag_log)
+                    for n in self.sigma_mag_names}
+        return out
+
+    def default_priors(self) -> PriorSet:
+        return PriorSet(self.core_priors() | self.noise_priors(), self.param_names)
+
+    # -- derived
+    def line(self, theta):
+        """``(position at t_a, unit radiant)`` of ``theta`` (GCRS)."""
+        th = np.asarray(theta, float)
+        P = self.frame[0] + th[2] * self.frame[2] + th[3] * self.frame[3] + th[4] * self.frame[1]
+        R = self.frame[1] + th[0] * self.frame[2] + th[1] * self.frame[3]
+        return P, R / np.linalg.norm(R)
+
+    def draw_states(self, theta_samples) -> dict:
+        """Per-draw model states (:func:`~.ablation_kernel.ablation_draw_states`)."""
+        th = np.ascontiguousarray(np.atleast_2d(np.asarray(theta_samples, float)))
+        Xb, Rb, vb, vfree, tb, vtop, mu_top, ok = K.ablation_draw_states(
+            th, *self._packed, self.begin_station, self.t_raw_begin)
+        return {"begin_gcrs_m": Xb, "radiant_begin": Rb, "v_begin": vb, "v_free_begin": vfree,
+                "t_begin": tb, "v_inf": vtop, "mass_ratio_top": mu_top, "ok": ok.astype(bool)}
+
+    def derived(self, theta_samples):
+        th = np.ascontiguousarray(np.atleast_2d(np.asarray(theta_samples, float)))
+        s = self.draw_states(th)
+        tb = s["t_begin"]
+        tmed = float(np.nanmedian(tb)) if np.isfinite(tb).any() else 0.0
+        out = orbit_quantities(self.event.reference_utc, s["begin_gcrs_m"],
+                               s["radiant_begin"], s["v_free_begin"], tmed)
+        out["v_init"] = s["v_begin"] / 1e3
+        out["v_inf"] = s["v_inf"] / 1e3
+        out["m0"] = np.exp(th[:, 6]) * s["mass_ratio_top"]
+        out["rho"] = np.exp(th[:, 7])
+        out["sigma"] = np.exp(th[:, 9]) * 1e6
+        if self.has_mags:
+            out["lum_eff"] = np.exp(th[:, K.N_PHYS])
+        out["dv_before_first_point"] = (s["v_free_begin"] - s["v_begin"]) / 1e3
+        return out
+
+    # -- DataTree hooks
+    def warnings(self):
+        out = geometry_warnings(self.point)
+        out += list(self.point.optimizer.get("warnings", []) or [])
+        return out
+
+    def observed_data(self) -> dict:
+        out = super().observed_data()
+        if self.has_mags:
+            out["mag"] = (("mag_point",), self.mag_obs)
+        return out
+
+    def constant_data(self) -> dict:
+        out = super().constant_data() | {"frame": (("frame_row", "xyz"), self.frame)}
+        if self.has_mags:
+            out["mag_point_row"] = (("mag_point",), self.mag_row)
+            out["p0m_w"] = (("station",), self.p0m_w)
+        return out
+
+    def metadata(self):
+        return super().metadata() | {
+            "point_method": self._method, "t_anchor_s": self.t_a, "h_top_m": self.h_top,
+            "atmosphere": self.atmosphere.source, "magnitudes": (
+                ("apparent" if self.mag_kind == 0 else "absolute") if self.has_mags
+                else "none"),
+            "mag_stations": [self.station_ids[j] for j in self.mag_stations],
+            "free_offsets": [self.station_ids[j] for j in self.free],
+            "reference_station": self.point.reference_station,
+            "begin_station": self.station_ids[self.begin_station],
+            "position_ref_gcrs_m": self.frame[0], "reference_radiant_gcrs": self.frame[1],
+            "sigma_mag_nominal": self.sigma_mag0}

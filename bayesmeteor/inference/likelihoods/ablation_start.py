@@ -1,0 +1,194 @@
+"""The starting point of the ablation likelihood (:mod:`.ablation`): a weighted least-squares
+fit of the angles and magnitudes from the MPF trajectory, then the prior-only directions of the
+physical parameters placed by the priors.
+
+The fit runs in the coordinates the data determine: the core parameters with ``ln B`` (``B =
+Gamma A rho^(-2/3) m^(-1/3)``, the drag per unit air density and v^2), ``ln_sigma`` and
+``ln(tau m)`` (with magnitudes) in place of ``ln_m, ln_rho, ln_gamma_a, ln_tau``; weights are
+the per-station RMS residuals (angles) and the nominal magnitude noise, recomputed once; weak
+pseudo-observations keep ``ln B`` and ``ln_sigma`` finite where the track does not resolve the
+deceleration. Starts: ``B`` from the MPF deceleration at the anchor (and 1/e^2, e^2 times it)
+and two ablation coefficients; the best fit is kept. Then ``(ln_m, ln_rho, ln_gamma_a,
+ln_tau)`` is the point nearest the priors' centres (in prior widths) that gives the fitted
+``B`` and ``tau m``, with ``rho`` and ``m`` kept inside their prior ranges.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from scipy.optimize import least_squares
+
+from bayesmeteor.inference.likelihoods import ablation as A
+
+__all__ = ["start_point", "physical_from_identified"]
+
+_LN_SIGMA_STARTS = (math.log(2e-8), math.log(1e-7))
+_LN_RHO_C, _SIG_LN_RHO = math.log(900.0), 1.1
+_SIG_LN_M = 10.0
+
+
+def physical_from_identified(ln_b: float, ln_lum: float | None) -> np.ndarray:
+    """``(ln_m, ln_rho, ln_gamma_a, ln_tau)`` nearest the prior centres (weighted by the prior
+    widths) with ``ln_gamma_a - 2/3 ln_rho - 1/3 ln_m = ln_b`` and (if given) ``ln_tau + ln_m =
+    ln_lum``; ``rho`` and ``m`` clipped into their prior ranges (the other parameters then
+    absorb the constraint). Without magnitudes ``ln_tau`` is returned as its prior centre."""
+    lo_r, hi_r = (math.log(v) for v in A._RHO_RANGE)
+    lo_m, hi_m = (math.log(v) for v in A._M_RANGE)
+    c = np.array([0.5 * (lo_m + hi_m), _LN_RHO_C, A._LN_GA0, A._LN_TAU0])
+    s = np.array([_SIG_LN_M, _SIG_LN_RHO, A._SIG_LN_GA, A._SIG_LN_TAU])
+    rows = [[-1.0 / 3.0, -2.0 / 3.0, 1.0, 0.0]]
+    b = [ln_b]
+    if ln_lum is not None:
+        rows.append([1.0, 0.0, 0.0, 1.0])
+        b.append(ln_lum)
+    Amat = np.array(rows)
+    bvec = np.array(b)
+    x = c
+    pinned = np.zeros(4, bool)
+    for _ in range(3):
+        w = np.where(pinned, 1e-8, s) ** 2
+        Winv = np.diag(w)
+        lam = np.linalg.solve(Amat @ Winv @ Amat.T, bvec - Amat @ c)
+        x = c + Winv @ Amat.T @ lam
+        lo = np.array([lo_m, lo_r, -np.inf, -np.inf]) + 1e-6
+        hi = np.array([hi_m, hi_r, np.inf, np.inf]) - 1e-6
+        out = (x < lo) | (x > hi)
+        if not out.any():
+            break
+        c = np.where(out, np.clip(x, lo, hi), c)
+        pinned |= out
+    return x
+
+
+def _theta(model, u):
+    """Core vector of the identified coordinates ``u``."""
+    nc = len(model._core_names)
+    has = model.has_mags
+    core = np.empty(nc)
+    core[:6] = u[:6]
+    ln_b, ln_sig = u[6], u[7]
+    ln_lum = u[8] if has else None
+    j = 9 if has else 8
+    if has:
+        ln_m = ln_lum - A._LN_TAU0
+        ln_rho = 1.5 * (A._LN_GA0 - ln_b - ln_m / 3.0)
+    else:
+        ln_rho = _LN_RHO_C
+        ln_m = 3.0 * (A._LN_GA0 - 2.0 / 3.0 * ln_rho - ln_b)
+    core[6:10] = ln_m, ln_rho, A._LN_GA0, ln_sig
+    if has:
+        core[10] = A._LN_TAU0
+    core[10 + int(has):] = u[j:]
+    return core
+
+
+def _fit(model, u0, w_ang, w_mag, ln_b0):
+    """Least squares from ``u0`` in units of typical posterior widths (so that the step
+    tolerances mean the same for every coordinate)."""
+    n_ang = 2 * model.t.size
+    n_mag = model.mag_row.size
+    scale = np.concatenate([[1e-6, 1e-6, 1.0, 1.0, 1.0, 1.0, 1e-2, 1e-2],
+                            [1e-2] * int(model.has_mags), [1e-4] * model.free.size])
+
+    def fun(z):
+        u = u0 + z * scale
+        res, mres = model.all_residuals(_theta(model, u))
+        out = np.empty(n_ang + n_mag + 2)
+        out[:n_ang] = (res * w_ang[:, None]).ravel()
+        out[n_ang:n_ang + n_mag] = mres * w_mag
+        out[-2] = (u[6] - ln_b0) / 4.0
+        out[-1] = (u[7] - math.log(5e-8)) / 3.0
+        return np.where(np.isfinite(out), out, 1e6)
+
+    def jac(z):
+        J = np.empty((n_ang + n_mag + 2, z.size))
+        for i in range(z.size):
+            d = np.zeros(z.size)
+            d[i] = 1e-3
+            J[:, i] = (fun(z + d) - fun(z - d)) / 2e-3
+        return J
+
+    r = least_squares(fun, np.zeros(u0.size), jac=jac, method="trf", max_nfev=300,
+                      xtol=1e-10, ftol=1e-14, gtol=1e-10)
+    return u0 + r.x * scale, float(r.cost)
+
+
+def start_point(model) -> np.ndarray:
+    """The core starting vector of ``model`` (module docstring)."""
+    atm = model.atmosphere
+    v = model.v_mpf
+    rho_a = float(atm.density(model.height_m))
+    ln_b_mpf = math.log(max(model.decel_mpf, 0.01 * v / 10.0) / (rho_a * v * v))
+    dts = model.dt_fixed[model.free]
+    has = model.has_mags
+    sigm = model.sigma_mag0
+    best = None
+    for ln_b0 in (ln_b_mpf, ln_b_mpf - 2.0, ln_b_mpf + 2.0):
+        for ln_sig0 in _LN_SIGMA_STARTS:
+            u = np.concatenate([[0.0, 0.0, 0.0, 0.0, 0.0, v, ln_b0, ln_sig0],
+                                [0.0] * int(has), dts])
+            if has:
+                # the luminosity scale that centres the magnitude residuals
+                _, mres = model.all_residuals(_theta(model, u))
+                if not np.all(np.isfinite(mres)):
+                    continue
+                u[8] = -float(np.mean(mres)) * math.log(10.0) / 2.5
+            res, _ = model.all_residuals(_theta(model, u))
+            if not np.all(np.isfinite(res)):
+                continue
+            w_ang = _station_weights(model, res)
+            w_mag = np.full(model.mag_row.size, 1.0 / sigm)
+            for _ in range(2):
+                u, cost = _fit(model, u, w_ang, w_mag, ln_b_mpf)
+                res, mres = model.all_residuals(_theta(model, u))
+                if not np.all(np.isfinite(res)):
+                    break
+                w_ang = _station_weights(model, res)
+                if has and np.all(np.isfinite(mres)):
+                    w_mag = np.full(mres.size, 1.0 / max(float(np.sqrt(np.mean(mres ** 2))),
+                                                         0.01))
+            res, mres = model.all_residuals(_theta(model, u))
+            if not np.all(np.isfinite(res)):
+                continue
+            score = _neg_loglike(model, res, mres)
+            if best is None or score < best[0]:
+                best = (score, u)
+    if best is None:
+        from bayesmeteor.errors import ConvergenceError
+
+        raise ConvergenceError(f"ablation model of {model.event.name!r}: no start of the "
+                               "least-squares fit integrates (the MPF trajectory is far from "
+                               "any single-body solution)")
+    u = best[1]
+    core = _theta(model, u)
+    ln_lum = u[8] if has else None
+    core[6], core[7], core[8], tau = physical_from_identified(u[6], ln_lum)
+    if has:
+        core[10] = tau
+    return core
+
+
+def _station_weights(model, res):
+    q = np.sum(res ** 2, axis=1) / model.scale ** 2
+    w = np.empty(model.t.size)
+    for j in range(len(model.station_ids)):
+        rows = model.station == j
+        rms = max(math.sqrt(float(np.mean(q[rows])) / 2.0), 1e-9)
+        w[rows] = 1.0 / (rms * model.scale[rows])
+    return w
+
+
+def _neg_loglike(model, res, mres):
+    """Profile -log-likelihood with per-station noise at its maximum (for choosing starts)."""
+    q = np.sum(res ** 2, axis=1) / model.scale ** 2
+    total = 0.0
+    for j in range(len(model.station_ids)):
+        rows = model.station == j
+        total += float(np.sum(rows)) * math.log(max(float(np.mean(q[rows])), 1e-30))
+    if model.has_mags:
+        for j in model.mag_stations:
+            r = mres[model.station[model.mag_row] == j]
+            total += 0.5 * r.size * math.log(max(float(np.mean(r ** 2)), 1e-8))
+    return total
