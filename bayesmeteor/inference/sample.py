@@ -297,14 +297,20 @@ def solve_bayes(event, model: str, seed=None, **options):
     """The ``"bayes-<model>"`` solver: the point solution of the matching classical method as a
     :class:`~bayesmeteor.results.solution.Solution` (method ``"bayes-<model>"``) whose
     ``uncertainty`` is :func:`posterior_summary` and whose ``radiant_covariance`` is the posterior
-    covariance of the apparent radiant vector (rad^2); the DataTree is ``extra["posterior"]``."""
+    covariance of the apparent radiant vector (rad^2); the DataTree is ``extra["posterior"]``.
+    A model with an ``update_solution(solution, datatree)`` method (``ablation``) then puts its
+    own posterior trajectory, speed and orbit into the Solution."""
     cls = _model_class(model)
     _, _, _, solver = _split(cls, options)
     point = cls.compute_point(event, solver)
-    dt = sample(event, model, seed, point=point, **options)
+    dt, m = sample(event, model, seed, point=point, return_model=True, **options)
     sol = cls.solution_of_point(point)
     sol.method = f"bayes-{model}"
     sol.uncertainty = posterior_summary(dt)
+    if hasattr(m, "update_solution"):
+        # a model whose physics differs from its point solution's (ablation) reports its own
+        # trajectory, speed and orbit
+        m.update_solution(sol, dt)
     rc = _radiant_covariance(dt)
     if rc is not None:
         sol.radiant_covariance = rc

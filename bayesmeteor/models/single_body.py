@@ -28,14 +28,20 @@ travelled since then (negative before), so the point is ``X = P - L R`` (the cro
 gravity drop, metres, is added by the caller). State ``(L, v, ln mu)`` with ``mu = m / m_P``
 the mass relative to the mass at ``P``::
 
-    dL/dt = v,   dv/dt = -a_d + GM (X . R) / |X|^3,   d ln mu / dt = -sigma v a_d,
-    a_d = B mu^(-1/3) rho_a(h(X)) v^2,   B = Gamma A rho_m^(-2/3) m_P^(-1/3)  [m^2/kg]
+    dL/dt = v,   dv/dt = -a_d + GM (X . R) / |X|^3,   d ln mu / dt = -sigma_eff v a_d,
+    a_d = B mu^(-1/3) rho_a(h(X)) v^2,   B = Gamma A rho_m^(-2/3) m_P^(-1/3)  [m^2/kg],
+    sigma_eff = sigma / (1 + (rho_on / rho_a)^k),   k = ONSET_STEEPNESS = 2
 
 i.e. the drag of :mod:`.ablation` (``a_d = Gamma S rho_a v^2 / m``, ``S = A (m/rho_m)^(2/3)``),
 its constant-ablation-coefficient law (``dm/dt = -sigma m v a_d``, ``sigma = Lambda / (2 q
-Gamma)``) and the along-track part of a point-mass Earth's gravity (energy ``v^2/2 - GM/|X|``
-is conserved without drag). The luminosity is ``I = tau (|dm/dt| v^2 / 2 + m v a_d) =
-tau m_P mu v a_d (1 + sigma v^2 / 2)`` (:func:`line_log_luminosity`). The height is measured
+Gamma)``) switched on where the air density passes ``rho_on`` (the thermal onset: a body must
+heat up before it ablates; in the heat-balance model the apparent ablation coefficient rises
+from ~0 to sigma over one to two scale heights, at a density set by the heat flux or the heat
+capacity, both ~ rho_a in an exponential atmosphere; ``sigma_eff`` is 12 %, 50 %, 88 % of
+sigma at ``rho_a = rho_on / e, rho_on, e rho_on``), and the along-track part of a point-mass
+Earth's gravity (energy ``v^2/2 - GM/|X|`` is conserved without drag). The luminosity is
+``I = tau (|dm/dt| v^2 / 2 + m v a_d) = tau m_P mu v a_d (1 + sigma_eff v^2 / 2)``
+(:func:`line_log_luminosity`): before the onset only the drag work shines. The height is measured
 from the sphere through the parallel of the reference latitude ``phi`` centred on the polar
 axis (centre ``C``: the ellipsoid normal's intersection with the axis, radius the prime
 vertical radius of curvature ``N``): ``h = |X - C| - N``. It equals the geodetic height on
@@ -44,7 +50,7 @@ that parallel and differs from it by ``d^2 (1/M - 1/N) / 2`` at a north-south di
 rotation (``C`` is on the axis).
 
 Parameter vector ``q`` of the line equations: ``|P - C|^2, (P - C) . R, N, |P|^2, P . R, GM,
-B, sigma`` (:data:`NQ`).
+B, sigma, ln rho_on`` (:data:`NQ`).
 """
 
 from __future__ import annotations
@@ -57,12 +63,14 @@ from numba import njit
 from bayesmeteor.models.ablation import _rates
 from bayesmeteor.models.atmosphere import table_log_density
 
-__all__ = ["NQ", "LINE_ATOL", "FAR_FACTOR", "line_rates", "line_height",
+__all__ = ["NQ", "ONSET_STEEPNESS", "LINE_ATOL", "FAR_FACTOR", "line_rates", "line_height",
            "line_log_luminosity", "integrate_line", "eval_line", "integrate_polar",
            "dp5_step", "dp5_dense", "dp5_value"]
 
-NQ = 8
-_Q_A0, _Q_A1, _Q_N, _Q_B0, _Q_B1, _Q_GM, _Q_B, _Q_SIG = range(NQ)
+NQ = 9
+_Q_A0, _Q_A1, _Q_N, _Q_B0, _Q_B1, _Q_GM, _Q_B, _Q_SIG, _Q_ON = range(NQ)
+#: Exponent k of the ablation onset ``sigma_eff = sigma / (1 + (rho_on / rho_a)^k)``.
+ONSET_STEEPNESS = 2.0
 
 #: Default absolute tolerances of the line state (L [m], v [m/s], ln mu): the length error of a
 #: whole likelihood integration stays below ~1e-5 m, far below any camera's resolution, so the
@@ -104,15 +112,17 @@ def line_rates(L, v, lnmu, q, h0, dh, coeffs):
     ad = q[_Q_B] * math.exp(lr - lnmu / 3.0) * v * v
     r2 = q[_Q_B0] - 2.0 * q[_Q_B1] * L + L * L
     g = q[_Q_GM] * (q[_Q_B1] - L) / (r2 * math.sqrt(r2))
-    return v, g - ad, -q[_Q_SIG] * v * ad
+    sig = q[_Q_SIG] / (1.0 + math.exp(ONSET_STEEPNESS * (q[_Q_ON] - lr)))
+    return v, g - ad, -sig * v * ad
 
 
 @njit(cache=True)
 def line_log_luminosity(L, v, lnmu, q, h0, dh, coeffs):
-    """``ln(I / (tau m_P))`` [ln(W/kg)] at a line state: ``ln(mu v a_d (1 + sigma v^2/2))``."""
+    """``ln(I / (tau m_P))`` [ln(W/kg)] at a line state: ``ln(mu v a_d (1 + sigma_eff v^2/2))``."""
     lr = table_log_density(line_height(L, q), h0, dh, coeffs)
+    sig = q[_Q_SIG] / (1.0 + math.exp(ONSET_STEEPNESS * (q[_Q_ON] - lr)))
     return (2.0 / 3.0 * lnmu + math.log(q[_Q_B]) + lr + 3.0 * math.log(v)
-            + math.log1p(0.5 * q[_Q_SIG] * v * v))
+            + math.log1p(0.5 * sig * v * v))
 
 
 @njit(cache=True)
@@ -231,17 +241,26 @@ def _store(table, r, t, h, y0, y1, y2, st, f0, f1, f2):
     stages 3-6 in ``st[6:18]``)."""
     table[r, 0] = t
     table[r, 1] = h
-    ys = (y0, y1, y2)
-    fs = (f0, f1, f2)
-    for i in range(3):
-        ydiff = st[i] - ys[i]
-        bspl = h * fs[i] - ydiff
-        table[r, 2 + i] = ys[i]
-        table[r, 5 + i] = ydiff
-        table[r, 8 + i] = bspl
-        table[r, 11 + i] = ydiff - h * st[3 + i] - bspl
-        table[r, 14 + i] = h * (_D1 * fs[i] + _D3 * st[6 + i] + _D4 * st[9 + i]
-                                + _D5 * st[12 + i] + _D6 * st[15 + i] + _D7 * st[3 + i])
+    _store1(table, r, 0, h, y0, st[0], f0, st[3], st[6], st[9], st[12], st[15])
+    _store1(table, r, 1, h, y1, st[1], f1, st[4], st[7], st[10], st[13], st[16])
+    _store1(table, r, 2, h, y2, st[2], f2, st[5], st[8], st[11], st[14], st[17])
+
+
+@njit(cache=True)
+def _store1(table, r, i, h, y, yn, f, fn, k3, k4, k5, k6):
+    ydiff = yn - y
+    bspl = h * f - ydiff
+    table[r, 2 + i] = y
+    table[r, 5 + i] = ydiff
+    table[r, 8 + i] = bspl
+    table[r, 11 + i] = ydiff - h * fn - bspl
+    table[r, 14 + i] = h * (_D1 * f + _D3 * k3 + _D4 * k4 + _D5 * k5 + _D6 * k6 + _D7 * fn)
+
+
+@njit(cache=True)
+def _err1(h, y, yn, f, fn, k3, k4, k5, k6, atol, rtol):
+    e = h * (_E1 * f + _E3 * k3 + _E4 * k4 + _E5 * k5 + _E6 * k6 + _E7 * fn)
+    return e / (atol + rtol * max(abs(y), abs(yn)))
 
 
 @njit(cache=True)
@@ -260,14 +279,11 @@ def _line_pass(y0, direction, q, h0, dh, coeffs, h_top, tau_stop, h_first, atol,
     n = 0
     for _ in range(max_steps):
         st = _line_step(L, v, w, f0, f1, f2, h, q, h0, dh, coeffs)
-        e = 0.0
         far = FAR_FACTOR if direction < 0 and t <= tau_stop else 1.0
-        for i in range(3):
-            ei = h * (_E1 * (f0, f1, f2)[i] + _E3 * st[6 + i] + _E4 * st[9 + i]
-                      + _E5 * st[12 + i] + _E6 * st[15 + i] + _E7 * st[3 + i])
-            sc = far * atol[i] + rtol * max(abs((L, v, w)[i]), abs(st[i]))
-            e += (ei / sc) ** 2
-        err = math.sqrt(e / 3.0)
+        e0 = _err1(h, L, st[0], f0, st[3], st[6], st[9], st[12], st[15], far * atol[0], rtol)
+        e1 = _err1(h, v, st[1], f1, st[4], st[7], st[10], st[13], st[16], far * atol[1], rtol)
+        e2 = _err1(h, w, st[2], f2, st[5], st[8], st[11], st[14], st[17], far * atol[2], rtol)
+        err = math.sqrt((e0 * e0 + e1 * e1 + e2 * e2) / 3.0)
         if not (err <= 1.0):
             h = _next_h(h, err, True) if err == err and err < np.inf else 0.2 * h
             rejected = True

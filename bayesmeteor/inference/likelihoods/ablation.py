@@ -1,25 +1,38 @@
-"""Physical ablation likelihood ``"ablation"``: every line of sight (and, where given, every
-magnitude) against a single body that enters the atmosphere at ``h_top`` (180 km) and
-decelerates and ablates by the equations of :mod:`bayesmeteor.models.ablation` in the
+"""Physical ablation likelihood ``"ablation"``: every line of sight (and, where given, the
+stations' photometry) against a single body that enters the atmosphere at ``h_top`` (180 km)
+and decelerates and ablates by the equations of :mod:`bayesmeteor.models.ablation` in the
 atmosphere of the event's place and time.
 
 Why: every kinematic model measures the speed at the first detected point, and a faint meteor
 has already lost 0.1-0.3 km/s to drag above it. The deceleration observed on the track fixes the
 body's drag per unit air density (``a_d = B rho_a v^2``); above the first point the drag falls
 with the air density, so the speed lost there is ``~ a_first H / (v cos z)`` and follows from the
-data and the atmosphere, with the model's uncertainty.
+data, the atmosphere and the body's mass history above the first point, with their uncertainty.
 
 Model (:mod:`.ablation_kernel`, :func:`bayesmeteor.models.single_body.integrate_line`): the body
 is at ``P`` with speed ``v_mid`` at the anchor time ``t_a`` (the middle of the observed span),
 moving along ``-R``; the line equations (drag ``B mu^(-1/3) rho_a v^2`` with ``B = Gamma A
-rho_m^(-2/3) m^(-1/3)``, constant-sigma ablation ``d ln m / dt = -sigma v a_d``, along-track
-two-body gravity) are integrated with adaptive Dormand-Prince steps backward to ``h_top`` and
-forward over the track; the positions get the MPF kernel's cross-track gravity drop; residuals
-are the MPF likelihood's two angles per ray (clock offsets and Earth rotation included).
-Magnitudes: ``-2.5 log10(tau (|dm/dt| v^2/2 + m v a_d) / P0m) + 5 log10(range / 100 km)``
-(apparent; ``magnitudes="absolute"`` drops the range term), Gaussian with a noise scale per
-station. Without magnitudes the model runs on the angles alone (``ln_tau`` is then not a
-parameter and the mass is set by its prior only through ``B``).
+rho_m^(-2/3) m^(-1/3)``, ablation ``d ln m / dt = -sigma_eff v a_d`` with the constant
+coefficient sigma switched on smoothly where the air density passes its value at the onset
+height ``h_onset``, along-track two-body gravity) are integrated with adaptive Dormand-Prince
+steps backward to ``h_top`` and forward over the track; the positions get the MPF kernel's
+cross-track gravity drop; residuals are the MPF likelihood's two angles per ray (clock offsets
+and Earth rotation included). Model magnitudes: ``-2.5 log10(tau (|dm/dt| v^2/2 + m v a_d) /
+P0m) + 5 log10(range / 100 km)`` (apparent; ``magnitudes="absolute"`` drops the range term).
+
+Photometry (``magnitude_noise``): ``"energy"`` (default) compares, per station, the light summed
+over its frames (``E = sum_k w_k 10^(-0.4 m_k)``, trapezoid weights in time) with the model's:
+``ln(E_obs / E_mod) = d + c_j``, a model error ``d ~ N(0, energy_sigma^2)`` common to the
+stations (0.3, ~0.33 mag) and a calibration error ``c_j ~ N(0, energy_station_sigma^2)`` per
+station (0.2). The magnitudes so fix ``tau m`` (the photometric mass), which with the density
+and shape priors bounds ``B`` where the track barely resolves the deceleration, but not the
+shape of the light curve: a single body's light-curve shape (its onset, its end) is the part of
+the model that real and simulated meteoroids follow least (heating, fragmentation, erosion),
+and fitted frame by frame it pins the ablation onset and the mass history at the wrong place
+(exact simulated magnitudes moved ``v_inf`` by up to 7 m/s in tests). ``"white"`` fits every
+magnitude with a noise scale per station (``sigma_<station>`` style parameters
+``sigma_mag_<station>``). Without magnitudes the model runs on the angles alone (``ln_tau`` is
+then not a parameter and the mass enters only through ``B``).
 
 Parameters (``param_names``)
 ----------------------------
@@ -30,23 +43,34 @@ Parameters (``param_names``)
     Speed at ``t_a``. ``v_inf`` (the speed at ``h_top``) is derived: the posterior is close to
     Gaussian in ``v_mid`` and the deceleration, not in ``v_inf``.
 ``ln_m`` (log kg), ``ln_rho`` (log kg/m^3), ``ln_gamma_a``, ``ln_sigma`` (log s^2/m^2),
-``ln_tau`` (with magnitudes)
+``h_onset`` (m), ``ln_tau`` (with magnitudes)
     Mass at ``t_a``, bulk density, drag coefficient times shape factor (Gamma A), ablation
-    coefficient and luminous efficiency. The angles fix ``B`` (and ``sigma``), the magnitudes
-    ``tau m``; the rest follows from the priors (a flat, linear direction in these logs).
-``dt_<station>`` (s), ``sigma_<station>`` (rad), ``sigma_mag_<station>`` (mag)
-    Clock corrections of the stations the MPF solution freed, angular and photometric noise.
+    coefficient, onset height of ablation and luminous efficiency. The onset
+    (:mod:`bayesmeteor.models.single_body`) is needed because a body heats before it ablates:
+    the classical constant sigma from the top makes it lose mass in proportion to its
+    deceleration above the first point (40 % for a CAMO Draconid), which lowers the drag there
+    and so the speed lost (by ~13 %, 10 m/s). The angles fix ``B``, ``sigma`` and weakly
+    ``h_onset``, the magnitudes ``tau m``; the rest follows from the priors (a flat, linear
+    direction in these logs).
+``dt_<station>`` (s), ``sigma_<station>`` (rad)
+    Clock corrections of the stations the MPF solution freed; angular noise scales.
 
 Default priors (:meth:`AblationModel.default_priors`; override with ``priors=``): isotropic
 radiant; ``x, y, z`` uniform within +-100 km; ``v_mid`` uniform 1-73 km/s, with the support
 ``v_inf`` in [escape speed at ``h_top``, 73 km/s] (``v_bounds`` on ``v_inf``); ``ln_m`` uniform
 on [ln 1e-10, ln 1e4] (log-uniform mass); ``ln_rho`` uniform on [ln 100, ln 8000] (cometary to
 iron); ``ln_gamma_a`` normal, median 1.21 (a sphere with Gamma = 1, WMPL's), sigma 0.35;
-``ln_sigma`` uniform on [ln 1e-9, ln 1e-6] (0.001-1 s^2/km^2); ``ln_tau`` normal, median 0.7 %
-(WMPL's and Campbell-Brown & Koschny's value), sigma 1.0 (a factor 2.7: published luminous
-efficiencies of faint meteors range over ~0.1-5 %); clock corrections uniform within
-+-``max_toffset``; noise scales log-normal around their nominal (angles as every ray model;
-magnitudes ``sigma_mag`` 0.2 mag, ``sigma_mag_log`` 1.0).
+``ln_sigma`` uniform on [ln 1e-9, ln 1e-6] (0.001-1 s^2/km^2); ``h_onset`` normal around the
+height of the first detected point (``onset_m``, default the point solution's begin height),
+sigma ``onset_sd_m`` = 5 km (about a scale height), truncated to [60, 200] km: faint meteors
+become visible when they start to ablate (the heat-balance model puts the onset within a few
+km of the first detection of CAMO and moderate-FOV meteors, and the drag-work light makes
+brighter bodies visible a little before it); ``ln_tau`` normal, median 0.7 % (WMPL's and
+Campbell-Brown & Koschny's value), sigma 1.0 (a factor 2.7: published luminous efficiencies of
+faint meteors range over ~0.1-5 %); clock corrections uniform within +-``max_toffset``; angular
+noise scales log-normal around their nominal (as every ray model); with
+``magnitude_noise="white"`` magnitude noise scales log-normal around ``sigma_mag`` (0.2 mag),
+``sigma_mag_log`` 1.0.
 
 Derived (every draw): the names of :data:`~.base.DERIVED_NAMES`, computed at the begin point
 (the first used frame of the MPF begin station) from the modelled position and velocity
@@ -83,6 +107,7 @@ from bayesmeteor.inference.priors import (
     LogNormal,
     Normal,
     PriorSet,
+    TruncatedNormal,
     Uniform,
     tangent_basis,
 )
@@ -97,13 +122,16 @@ DEFAULT_P0M_W = 840.0
 """Power of a zero-magnitude meteor [W] when neither the option nor the station gives one
 (WMPL's MetSim default)."""
 _V_MIN_ODE = 1000.0
+SAMPLING_ATOL_FACTOR = 100.0
+"""Factor on the integration tolerances of the sampled likelihood (see ``AblationModel._pack``)."""
 _LN_TAU0, _SIG_LN_TAU = math.log(0.007), 1.0
 _LN_GA0, _SIG_LN_GA = math.log(1.21), 0.35
 _RHO_RANGE = (100.0, 8000.0)
 _M_RANGE = (1e-10, 1e4)
 _SIGMA_RANGE = (1e-9, 1e-6)
-_PHYS = ("v_mid", "ln_m", "ln_rho", "ln_gamma_a", "ln_sigma")
-_PHYS_UNITS = ("m/s", "log(kg)", "log(kg/m^3)", "log(1)", "log(s^2/m^2)")
+_PHYS = ("v_mid", "ln_m", "ln_rho", "ln_gamma_a", "ln_sigma", "h_onset")
+_PHYS_UNITS = ("m/s", "log(kg)", "log(kg/m^3)", "log(1)", "log(s^2/m^2)", "m")
+_H_ONSET_RANGE = (60.0e3, 200.0e3)
 
 ABLATION_DERIVED_UNITS = {
     "ra_g": "deg", "dec_g": "deg", "vg": "km/s", "v_init": "km/s", "ra_app": "deg",
@@ -188,12 +216,17 @@ class AblationModel(RayModel):
     _method = "mpf-linear"
     derived_units = ABLATION_DERIVED_UNITS
     OPTIONS = RayModel.OPTIONS | {"atmosphere": "msis", "h_top_m": H_TOP_M,
-                                  "magnitudes": "apparent", "p0m_w": None, "sigma_mag": 0.2,
-                                  "sigma_mag_log": 1.0, "v_bounds": None, "rtol": 0.0}
+                                  "magnitudes": "apparent", "p0m_w": None,
+                                  "magnitude_noise": "energy", "energy_sigma": 0.3,
+                                  "energy_station_sigma": 0.2, "sigma_mag": 0.2,
+                                  "sigma_mag_log": 1.0, "onset_m": None, "onset_sd_m": 5.0e3,
+                                  "v_bounds": None, "rtol": 0.0}
 
     def __init__(self, event, *, point=None, solver_options=None, atmosphere="msis",
-                 h_top_m=H_TOP_M, magnitudes="apparent", p0m_w=None, sigma_mag=0.2,
-                 sigma_mag_log=1.0, v_bounds=None, rtol=0.0, **options):
+                 h_top_m=H_TOP_M, magnitudes="apparent", p0m_w=None,
+                 magnitude_noise="energy", energy_sigma=0.3, energy_station_sigma=0.2,
+                 sigma_mag=0.2, sigma_mag_log=1.0, onset_m=None, onset_sd_m=5.0e3, v_bounds=None,
+                 rtol=0.0, **options):
         bad = sorted(set(options) - set(RayModel.OPTIONS))
         if bad:
             raise ValidationError(f"unknown ablation model option(s) {bad}; known: "
@@ -201,8 +234,13 @@ class AblationModel(RayModel):
         if magnitudes not in ("apparent", "absolute", "none"):
             raise ValidationError(f"magnitudes = {magnitudes!r}: use 'apparent', 'absolute' "
                                   "or 'none'")
+        if magnitude_noise not in ("energy", "white"):
+            raise ValidationError(f"magnitude_noise = {magnitude_noise!r}: use 'energy' or "
+                                  "'white'")
         for nm, val in (("h_top_m", h_top_m), ("sigma_mag", sigma_mag),
-                        ("sigma_mag_log", sigma_mag_log)):
+                        ("sigma_mag_log", sigma_mag_log), ("energy_sigma", energy_sigma),
+                        ("energy_station_sigma", energy_station_sigma),
+                        ("onset_sd_m", onset_sd_m)):
             if not (math.isfinite(float(val)) and float(val) > 0):
                 raise ValidationError(f"{nm} = {val!r} must be finite and > 0")
         if not (math.isfinite(float(rtol)) and 0.0 <= float(rtol) < 1e-3):
@@ -267,6 +305,14 @@ class AblationModel(RayModel):
         self.rtol = float(rtol)
         self._setup_magnitudes(event, rays, magnitudes, p0m_w)
         self.sigma_mag0, self.sigma_mag_log = float(sigma_mag), float(sigma_mag_log)
+        self.onset_sd_m = float(onset_sd_m)
+        self.h_begin = float(sol.begin["height_m"])
+        self.onset_m = self.h_begin if onset_m is None else float(onset_m)
+        if not (_H_ONSET_RANGE[0] <= self.onset_m <= _H_ONSET_RANGE[1]):
+            raise ValidationError(f"onset_m = {onset_m!r} must be within {_H_ONSET_RANGE} m")
+        self.energy_sigma = float(energy_sigma)
+        self.energy_station_sigma = float(energy_station_sigma)
+        self._setup_energy(magnitude_noise)
         jb = ids.index(sol.begin["station"])
         self.begin_station = jb
         self.t_raw_begin = float(self.t_raw[self.station == jb][0])
@@ -283,13 +329,15 @@ class AblationModel(RayModel):
         self._finish_noise()
         nc = len(self._core_names)
         if self.has_mags:
-            self.sigma_mag_names = tuple(f"sigma_mag_{ids[j]}" for j in self.mag_stations)
+            self.sigma_mag_names = (() if self.mag_mode == 1 else
+                                    tuple(f"sigma_mag_{ids[j]}" for j in self.mag_stations))
             if not self.fixed_noise:
                 self.param_names = self.param_names + self.sigma_mag_names
-                self.param_units = self.param_units + ("mag",) * len(self.mag_stations)
+                self.param_units = self.param_units + ("mag",) * len(self.sigma_mag_names)
         else:
             self.sigma_mag_names = ()
-        self._i_sigm = (nc + len(ids)) if (self.has_mags and not self.fixed_noise) else -1
+        self._i_sigm = (nc + len(ids)) if (self.sigma_mag_names and not self.fixed_noise) \
+            else -1
         self.sigma_mag_mle = self._mag_rms(self._core0)
         self._pack()
 
@@ -326,28 +374,88 @@ class AblationModel(RayModel):
             p0[j] = float(val)
         self.p0m_w = p0
 
+    def _setup_energy(self, kind):
+        """The photometric-energy likelihood (``magnitude_noise="energy"``): trapezoid weights
+        (s) of every station's magnitude frames in time (:func:`.ablation_kernel.
+        _energy_loglike`)."""
+        self.mag_mode = 1 if (kind == "energy" and self.has_mags) else 0
+        self.mag_w = np.zeros(self.mag_row.size)
+        if self.mag_mode == 0:
+            return
+        t = self.t[self.mag_row]
+        st = self.station[self.mag_row]
+        for j in self.mag_stations:
+            k = np.flatnonzero(st == j)
+            tk = t[k]
+            if k.size == 1:
+                self.mag_w[k] = 1.0
+                continue
+            w = np.zeros(k.size)
+            dt = np.diff(tk)
+            w[:-1] += 0.5 * dt
+            w[1:] += 0.5 * dt
+            self.mag_w[k] = w
+
+    def energy_ratios(self, mres) -> np.ndarray:
+        """``ln(E_obs / E_mod)`` per station with magnitudes from the magnitude residuals
+        (observed minus model), ``E = sum_k w_k 10^(-0.4 m_k)`` over its frames."""
+        out = np.empty(self.mag_stations.size)
+        st = self.station[self.mag_row]
+        for i, j in enumerate(self.mag_stations):
+            k = st == j
+            mo, w = self.mag_obs[k], self.mag_w[k]
+            out[i] = math.log(np.sum(w * 10 ** (-0.4 * mo))
+                              / np.sum(w * 10 ** (-0.4 * (mo - mres[k]))))
+        return out
+
+    def _energy_information(self, core, steps) -> np.ndarray:
+        """Fisher information of the energy likelihood (central differences of the station
+        log-ratios ``e_j``, covariance ``s_E^2 11^T + s_c^2 I``)."""
+        nc = core.size
+        J = np.empty((self.mag_stations.size, nc))
+        for i in range(nc):
+            dp = np.zeros(nc)
+            dp[i] = steps[i]
+            J[:, i] = (self.energy_ratios(self.all_residuals(core + dp)[1])
+                       - self.energy_ratios(self.all_residuals(core - dp)[1])) / (2.0 * steps[i])
+        m = self.mag_stations.size
+        C = self.energy_sigma ** 2 * np.ones((m, m)) + self.energy_station_sigma ** 2 * np.eye(m)
+        return np.nan_to_num(J.T @ np.linalg.solve(C, J))
+
     def _pack(self):
+        """The kernel arrays: ``_packed`` for the sampler's likelihood (tolerances
+        ``SAMPLING_ATOL_FACTOR`` times :data:`~bayesmeteor.models.single_body.LINE_ATOL`, i.e.
+        1e-4 m: the log-likelihood moves by < 0.01 between step choices) and ``_packed_fine``
+        (LINE_ATOL) for the start fit, the Fisher information and the derived quantities,
+        whose finite differences need the smoother integration."""
+        self._packed_fine = self._pack_with(LINE_ATOL)
+        self._packed = self._pack_with(LINE_ATOL * SAMPLING_ATOL_FACTOR)
+
+    def _pack_with(self, atol):
         d = self.data
-        sigm = (self.sigma_mag_nominal if hasattr(self, "sigma_mag_nominal")
-                else np.full(self.mag_stations.size, self.sigma_mag0))
-        self._packed = K.pack(
+        sigm = self.sigma_mag_nominal
+        return K.pack(
             t_a=self.t_a, era0=d.era0, rate=d.rate, gm=d.gm, gfactor=self.gfactor, nu=self.nu,
             lss=2.0 * self._log_scale_sum, h_top=self.h_top, v_max=self.v_hi,
             n_curv=self.n_curv, atm=self.atmosphere, h_first=0.02, rtol=self.rtol,
             v_min=_V_MIN_ODE, v_lo=self.v_lo, frame=self.frame, centre=self.centre,
-            atol=LINE_ATOL, dt_fixed=self.dt_fixed, sig_fixed=self._sig_fixed,
+            atol=atol, dt_fixed=self.dt_fixed, sig_fixed=self._sig_fixed,
             sigm_fixed=sigm, ln_p0m=np.log(self.p0m_w), c2i=d.c2i, pom=d.pom, itrs=d.itrs,
             t_raw=d.t_raw, scale=self.scale, u=d.u, e1=d.e1, e2=d.e2, mag_obs=self.mag_obs,
             n_stations=len(self.station_ids), free=self.free, i_sig=getattr(self, "_i_sig", -1),
             i_sigm=getattr(self, "_i_sigm", -1), family=self.family,
             i_tau=K.N_PHYS if self.has_mags else -1, mag_kind=self.mag_kind,
-            gmode=d.gmode, max_steps=400, station=self.station, earth_fixed=d.earth_fixed,
-            mag_row=self.mag_row, mag_sidx=self.mag_sidx)
+            gmode=d.gmode, max_steps=250, station=self.station, earth_fixed=d.earth_fixed,
+            mag_row=self.mag_row, mag_sidx=self.mag_sidx, mag_mode=self.mag_mode,
+            mag_w=self.mag_w, energy_sigma=self.energy_sigma,
+            energy_station_sigma=self.energy_station_sigma)
 
     def _mag_rms(self, core):
         if not self.has_mags:
             return np.zeros(0)
         _, mres = self.all_residuals(core)
+        if self.mag_mode == 1:
+            return np.zeros(0)
         out = np.empty(self.mag_stations.size)
         for i, j in enumerate(self.mag_stations):
             r = mres[self.station[self.mag_row] == j]
@@ -376,11 +484,11 @@ class AblationModel(RayModel):
         """Angular (n, 2) rad and magnitude (n_mag,) residuals of the core parameters (NaN if
         the integration fails there)."""
         th = np.zeros(len(self._core_names) + len(self.station_ids)
-                      + self.mag_stations.size)
+                      + len(self.sigma_mag_nominal))
         th[:len(core)] = core
         res = np.full((self.t.size, 2), np.nan)
         mres = np.full(self.mag_row.size, np.nan)
-        st = K.ablation_residuals(np.ascontiguousarray(th), *self._packed, res, mres)
+        st = K.ablation_residuals(np.ascontiguousarray(th), *self._packed_fine, res, mres)
         if st != 0:
             res[:] = np.nan
             mres[:] = np.nan
@@ -393,7 +501,7 @@ class AblationModel(RayModel):
         return self._core0.copy()
 
     def core_steps(self):
-        return np.array([1e-8, 1e-8, 1e-2, 1e-2, 1e-2, 1e-2, 1e-4, 1e-4, 1e-4, 1e-4]
+        return np.array([1e-8, 1e-8, 1e-2, 1e-2, 1e-2, 1e-2, 1e-4, 1e-4, 1e-4, 1e-4, 1.0]
                         + [1e-4] * int(self.has_mags) + [1e-6] * self.free.size)
 
     def _loglike(self, theta):
@@ -403,7 +511,8 @@ class AblationModel(RayModel):
     def sigmas_mag(self, theta) -> np.ndarray:
         if self._i_sigm < 0:
             return self.sigma_mag_nominal.copy()
-        return np.asarray(theta, float)[self._i_sigm:self._i_sigm + self.mag_stations.size]
+        k = len(self.sigma_mag_nominal)
+        return np.asarray(theta, float)[self._i_sigm:self._i_sigm + k]
 
     def initial_point(self) -> np.ndarray:
         x = super().initial_point()
@@ -413,6 +522,10 @@ class AblationModel(RayModel):
 
     @property
     def sigma_mag_nominal(self) -> np.ndarray:
+        """Nominal magnitude noise scales (mag), one per station with magnitudes
+        (``magnitude_noise="white"``; none for the energy likelihood)."""
+        if not self.has_mags or self.mag_mode == 1:
+            return np.zeros(0)
         return np.full(self.mag_stations.size, self.sigma_mag0)
 
     def fisher_information(self, theta=None) -> np.ndarray:
@@ -441,9 +554,12 @@ class AblationModel(RayModel):
         F[:nc, :nc] = f * (J.T * w) @ J
         if self.has_mags:
             sm = self.sigmas_mag(theta)
-            wm = 1.0 / sm[self.mag_sidx[self.station[self.mag_row]]] ** 2
-            fm = (self.nu + 1.0) / (self.nu + 3.0) if self.family == 1 else 1.0
-            F[:nc, :nc] += fm * (Jm.T * wm) @ Jm
+            if self.mag_mode == 1:
+                F[:nc, :nc] += self._energy_information(core, steps)
+            else:
+                wm = 1.0 / sm[self.mag_sidx[self.station[self.mag_row]]] ** 2
+                fm = (self.nu + 1.0) / (self.nu + 3.0) if self.family == 1 else 1.0
+                F[:nc, :nc] += fm * (Jm.T * wm) @ Jm
         if not self.fixed_noise:
             for j in range(len(self.station_ids)):
                 F[nc + j, nc + j] = f * 4.0 * self.n_points[j] / sig[j] ** 2
@@ -472,7 +588,8 @@ class AblationModel(RayModel):
                "v_mid": Uniform(V_MIN_DECELERATED_M_S, V_MAX_HELIO_M_S),
                "ln_m": Uniform(*np.log(_M_RANGE)), "ln_rho": Uniform(*np.log(_RHO_RANGE)),
                "ln_gamma_a": Normal(_LN_GA0, _SIG_LN_GA),
-               "ln_sigma": Uniform(*np.log(_SIGMA_RANGE))}
+               "ln_sigma": Uniform(*np.log(_SIGMA_RANGE)),
+               "h_onset": TruncatedNormal(self.onset_m, self.onset_sd_m, *_H_ONSET_RANGE)}
         if self.has_mags:
             out["ln_tau"] = Normal(_LN_TAU0, _SIG_LN_TAU)
         for n in self._core_names:
@@ -483,8 +600,8 @@ class AblationModel(RayModel):
     def noise_priors(self) -> dict:
         out = super().noise_priors()
         if self._i_sigm >= 0:
-            out |= {n: LogNormal(self.sigma_mag0, self.sigma_mag_log)
-                    for n in self.sigma_mag_names}
+            out |= {n: LogNormal(c, self.sigma_mag_log)
+                    for n, c in zip(self.sigma_mag_names, self.sigma_mag_nominal)}
         return out
 
     def default_priors(self) -> PriorSet:
@@ -502,7 +619,7 @@ class AblationModel(RayModel):
         """Per-draw model states (:func:`~.ablation_kernel.ablation_draw_states`)."""
         th = np.ascontiguousarray(np.atleast_2d(np.asarray(theta_samples, float)))
         Xb, Rb, vb, vfree, tb, vtop, mu_top, ok = K.ablation_draw_states(
-            th, *self._packed, self.begin_station, self.t_raw_begin)
+            th, *self._packed_fine, self.begin_station, self.t_raw_begin)
         return {"begin_gcrs_m": Xb, "radiant_begin": Rb, "v_begin": vb, "v_free_begin": vfree,
                 "t_begin": tb, "v_inf": vtop, "mass_ratio_top": mu_top, "ok": ok.astype(bool)}
 
@@ -522,6 +639,45 @@ class AblationModel(RayModel):
             out["lum_eff"] = np.exp(th[:, K.N_PHYS])
         out["dv_before_first_point"] = (s["v_free_begin"] - s["v_begin"]) / 1e3
         return out
+
+    def update_solution(self, sol, dt, max_draws: int = 4000) -> None:
+        """Make the ``bayes-ablation`` Solution this model's estimate (its point solution is
+        the MPF one): begin point, apparent radiant (velocity direction there), ``v_init``
+        (modelled speed at the begin point, sigma its posterior sd) and the orbit from the
+        posterior medians of the begin state (component-wise position, mean direction,
+        two-body speed); ``extra["ablation"]`` holds the medians of ``v_inf``, ``m0``,
+        ``rho``, ``sigma``, ``dv_before_first_point``. Station residuals stay the MPF ones."""
+        from bayesmeteor.errors import OrbitError
+        from bayesmeteor.observations.frames import unit_to_radec
+        from bayesmeteor.results.orbit import compute_orbit
+
+        post = dt["posterior"]
+        th = np.stack([np.asarray(post[n].values, float).ravel() for n in self.param_names],
+                      axis=1)
+        if th.shape[0] > max_draws:
+            th = th[np.linspace(0, th.shape[0] - 1, max_draws).astype(int)]
+        s = self.draw_states(th)
+        ok = s["ok"]
+        if not ok.any():
+            return
+        X = np.median(s["begin_gcrs_m"][ok], axis=0)
+        R = np.mean(s["radiant_begin"][ok], axis=0)
+        R /= np.linalg.norm(R)
+        tb = float(np.median(s["t_begin"][ok]))
+        sol.begin_gcrs_m, sol.begin_time_s, sol.radiant_gcrs = X, tb, R
+        sol.ra_app_deg, sol.dec_app_deg = (float(v) for v in unit_to_radec(R))
+        sol.v_init_m_s = float(np.median(s["v_begin"][ok]))
+        sol.v_init_sigma_m_s = float(np.std(s["v_begin"][ok]))
+        sol.velocity_method = "ablation"
+        try:
+            sol.orbit = compute_orbit(self.event.reference_utc, X, R,
+                                      float(np.median(s["v_free_begin"][ok])), time_offset_s=tb)
+            sol.orbit_error = None
+        except OrbitError as exc:
+            sol.orbit, sol.orbit_error = None, str(exc)
+        sol.extra["ablation"] = {
+            k: float(np.nanmedian(post[k].values)) for k in
+            ("v_inf", "m0", "rho", "sigma", "dv_before_first_point") if k in post}
 
     # -- DataTree hooks
     def warnings(self):
@@ -553,4 +709,7 @@ class AblationModel(RayModel):
             "reference_station": self.point.reference_station,
             "begin_station": self.station_ids[self.begin_station],
             "position_ref_gcrs_m": self.frame[0], "reference_radiant_gcrs": self.frame[1],
-            "sigma_mag_nominal": self.sigma_mag0}
+            "magnitude_noise": "energy" if self.mag_mode == 1 else "white",
+            "energy_sigma": self.energy_sigma,
+            "energy_station_sigma": self.energy_station_sigma,
+            "sigma_mag_nominal": list(self.sigma_mag_nominal)}

@@ -6,20 +6,22 @@ derived quantities need. Frame GCRS, SI units, angles in rad.
 ``r0``), ``x, y, z`` (position at the anchor time ``t_a``: ``A + x e_east + y e_north + z r0``),
 ``v_mid`` (speed at ``t_a``, m/s), ``ln_m`` (mass at ``t_a``, ln kg), ``ln_rho`` (bulk density,
 ln kg/m^3), ``ln_gamma_a`` (drag-shape factor Gamma A, ln), ``ln_sigma`` (ablation coefficient,
-ln s^2/m^2), ``ln_tau`` (luminous efficiency, ln; only with magnitudes), the free clock
+ln s^2/m^2), ``h_onset`` (height of the ablation onset, m; the kernel uses the air density
+there, ``rho_on``), ``ln_tau`` (luminous efficiency, ln; only with magnitudes), the free clock
 corrections (s), the angular noise scales (rad, one per station), the magnitude noise scales
 (mag, one per station with magnitudes).
 
 Model of ray ``k`` (station ``j``, model time ``tau = t_raw + dt_j - t_a``): the line state of
 :func:`bayesmeteor.models.single_body.integrate_line` (``B = Gamma A rho^(-2/3) m^(-1/3)``,
-``sigma``) gives ``L(tau)``; the position is ``X = P - L R - G(tau) P_perp`` with ``G`` the
-MPF kernel's integrated gravity drop (:mod:`bayesmeteor.models.mpf_drop`, evaluated along the
-constant-speed line: the deceleration changes it by < 1 mm); the residual is the two tangent
-components of the direction from the station (Earth rotation, clock offset) to ``X`` relative
-to the measured line of sight (as :func:`bayesmeteor.models.mpf.mpf_sq_residuals`, signed).
-Magnitude: ``-2.5 log10(tau m I_1 / P0m_j) + 5 log10(range / 100 km)`` (apparent; without the
-range term for absolute magnitudes), ``I_1`` of
-:func:`bayesmeteor.models.single_body.line_log_luminosity`.
+``sigma``, ``rho_on``) gives ``L(tau)``; the position is ``X = P - L R - G(tau) P_perp`` with
+``G`` the MPF kernel's integrated gravity drop (:mod:`bayesmeteor.models.mpf_drop`, evaluated
+along the constant-speed line: the deceleration changes it by < 1 mm); the residual is the two
+tangent components of the direction from the station (Earth rotation, clock offset) to ``X``
+relative to the measured line of sight (as :func:`bayesmeteor.models.mpf.mpf_sq_residuals`,
+signed). Magnitude: ``-2.5 log10(tau m I_1 / P0m_j) + 5 log10(range / 100 km)`` (apparent;
+without the range term for absolute magnitudes), ``I_1`` of
+:func:`bayesmeteor.models.single_body.line_log_luminosity`; compared per frame
+(``mag_mode`` 0) or through the stations' summed light (1, :func:`_energy_loglike`).
 """
 
 from __future__ import annotations
@@ -31,6 +33,7 @@ from numba import njit
 
 from bayesmeteor.inference.likelihoods.derived import _gauss_total
 from bayesmeteor.inference.likelihoods.noise import _t_const
+from bayesmeteor.models.atmosphere import table_log_density
 from bayesmeteor.models.kinematics import ID_CONSTANT
 from bayesmeteor.models.mpf import rotation_terms, station_terms
 from bayesmeteor.models.mpf_drop import (
@@ -49,34 +52,36 @@ from bayesmeteor.models.mpf_drop import (
 )
 from bayesmeteor.models.single_body import NQ, eval_line, integrate_line, line_log_luminosity
 
-__all__ = ["I_KIN", "I_LN_M", "I_LN_RHO", "I_LN_GA", "I_LN_SIGMA", "N_PHYS", "pack",
+__all__ = ["I_KIN", "I_LN_M", "I_LN_RHO", "I_LN_GA", "I_LN_SIGMA", "I_H_ON", "N_PHYS", "pack",
            "ablation_loglike_packed", "ablation_residuals", "ablation_draw_states"]
 
-I_KIN, I_LN_M, I_LN_RHO, I_LN_GA, I_LN_SIGMA = 5, 6, 7, 8, 9
-N_PHYS = 10          # theta entries before ln_tau / the clock corrections
+I_KIN, I_LN_M, I_LN_RHO, I_LN_GA, I_LN_SIGMA, I_H_ON = 5, 6, 7, 8, 9, 10
+N_PHYS = 11          # theta entries before ln_tau / the clock corrections
 _LN10 = math.log(10.0)
-_NF, _NI = 16, 13
+_NF, _NI = 16, 15
 
 
 def pack(*, t_a, era0, rate, gm, gfactor, nu, lss, h_top, v_max, n_curv, atm, h_first, rtol,
          v_min, v_lo, frame, centre, atol, dt_fixed, sig_fixed, sigm_fixed, ln_p0m, c2i, pom, itrs,
          t_raw, scale, u, e1, e2, mag_obs, n_stations, free, i_sig, i_sigm, family, i_tau,
-         mag_kind, gmode, max_steps, station, earth_fixed, mag_row, mag_sidx):
+         mag_kind, gmode, max_steps, station, earth_fixed, mag_row, mag_sidx, mag_mode=0,
+         mag_w=None, energy_sigma=0.3, energy_station_sigma=0.2):
     """The kernel arguments in two flat arrays ``(fl, it)`` (float64, int64); see
     :func:`_unpack` for the layout."""
     n, M = int(np.size(t_raw)), int(n_stations)
     cb, sb = rotation_terms(np.ascontiguousarray(t_raw, dtype=float), float(rate))
     nm = int(np.size(mag_row))
-    Mm = int(np.sum(np.asarray(mag_sidx) >= 0))
+    Mm = int(np.size(sigm_fixed))
+    mag_w = np.zeros(nm) if mag_w is None else np.asarray(mag_w, float)
     coeffs = np.ascontiguousarray(atm.coeffs, dtype=float)
     fl = np.concatenate([
         [t_a, era0, rate, gm, gfactor, nu, lss, h_top, v_max, n_curv, atm.h0, atm.dh, h_first,
          rtol, v_min, v_lo],
         np.ravel(frame), centre, atol, dt_fixed, sig_fixed, sigm_fixed, ln_p0m, np.ravel(c2i),
         np.ravel(pom), np.ravel(itrs), t_raw, scale, cb, sb, np.ravel(u), np.ravel(e1),
-        np.ravel(e2), mag_obs, np.ravel(coeffs)])
+        np.ravel(e2), mag_obs, np.ravel(coeffs), mag_w, [energy_sigma, energy_station_sigma]])
     it = np.concatenate([[n, M, len(free), i_sig, i_sigm, family, i_tau, mag_kind, gmode,
-                          coeffs.shape[0], nm, Mm, max_steps],
+                          coeffs.shape[0], nm, Mm, max_steps, 0, mag_mode],
                          free, station, np.asarray(earth_fixed, np.int64), mag_row, mag_sidx])
     return (np.ascontiguousarray(fl, dtype=np.float64), np.ascontiguousarray(it, dtype=np.int64))
 
@@ -110,6 +115,8 @@ def _unpack(fl, it):
     o += 9 * n
     mag_obs = fl[o:o + nm]
     coeffs = fl[o + nm:o + nm + 4 * natm].reshape((natm, 4))
+    o += nm + 4 * natm
+    mag_w = fl[o:o + nm + 2]
     j = _NI
     free = it[j:j + nf]
     station = it[j + nf:j + nf + n]
@@ -118,7 +125,7 @@ def _unpack(fl, it):
     mag_sidx = it[j + nf + 2 * n + nm:j + nf + 2 * n + nm + M]
     return (frame, centre, atol, dt_fixed, sig_fixed, sigm_fixed, ln_p0m, c2i, pom, itrs,
             t_raw, scale, cos_b, sin_b, u, e1, e2, mag_obs, coeffs, free, station, efix,
-            mag_row, mag_sidx)
+            mag_row, mag_sidx, mag_w)
 
 
 @njit(cache=True)
@@ -145,7 +152,7 @@ def _solve(theta, fl, it, taus_out):
     2 unphysical state, 3 parameters out of the support (non-finite, speed at ``h_top``
     outside [max(escape, v_lo), v_max])."""
     (frame, centre, atol, dt_fixed, _, _, _, _, _, _, t_raw, _, _, _, _, _, _, _, coeffs, free,
-     station, _, _, _) = _unpack(fl, it)
+     station, _, _, _, _) = _unpack(fl, it)
     n, nf, i_tau, max_steps = it[0], it[2], it[6], it[12]
     t_a, gm, h_top, v_max, n_curv = fl[0], fl[3], fl[7], fl[8], fl[9]
     h0, dh, h_first, rtol, v_min = fl[10], fl[11], fl[12], fl[13], fl[14]
@@ -185,6 +192,7 @@ def _solve(theta, fl, it, taus_out):
     q[0], q[1], q[2], q[3], q[4], q[5] = pc, pr, n_curv, pp, ppr, gm
     q[6] = math.exp(lnB)
     q[7] = math.exp(theta[I_LN_SIGMA])
+    q[8] = table_log_density(theta[I_H_ON], h0, dh, coeffs)
     y0 = np.array([0.0, v_mid, 0.0])
     table, nrow, st, tau_top, y_top = integrate_line(y0, q, h0, dh, coeffs, h_top, lo, hi,
                                                      h_first, atol, rtol, max_steps, v_min)
@@ -232,7 +240,7 @@ def ablation_residuals(theta, fl, it, res, mres):
     only filled for status 0)."""
     (frame, centre, atol, dt_fixed, sig_fixed, sigm_fixed, ln_p0m, c2i, pom, itrs, t_raw,
      scale, cos_b, sin_b, u, e1, e2, mag_obs, coeffs, free, station, efix, mag_row,
-     mag_sidx) = _unpack(fl, it)
+     mag_sidx, _) = _unpack(fl, it)
     n, nm, i_tau, mag_kind, gmode = it[0], it[10], it[6], it[7], it[8]
     era0, rate, gm, gfactor, h0, dh = fl[1], fl[2], fl[3], fl[4], fl[10], fl[11]
     taus = np.empty(n)
@@ -301,15 +309,54 @@ def ablation_residuals(theta, fl, it, res, mres):
 
 
 @njit(cache=True)
+def _energy_loglike(mres, mag_obs, mag_row, station, mag_sidx, mag_w, n_sta):
+    """Photometric-energy log density: per station with magnitudes, ``e_j = ln(E_obs / E_mod)``
+    with ``E = sum_k w_k I_k`` over its magnitude frames (trapezoid weights ``w``, s) and
+    ``I_obs / I_mod = 10^(0.4 (m_mod - m_obs)) = 10^(-0.4 mres)``; ``e_j = d + c_j`` with a
+    common model error ``d ~ N(0, s_E^2)`` and station calibration errors ``c_j ~ N(0,
+    s_c^2)`` (``mag_w[-2:] = s_E, s_c``)."""
+    nm = mres.shape[0]
+    sE, sc = mag_w[nm], mag_w[nm + 1]
+    eo = np.zeros(n_sta)
+    em = np.zeros(n_sta)
+    # observed and model light relative to the model magnitude 0 (a common factor per point)
+    for i in range(nm):
+        jm = mag_sidx[station[mag_row[i]]]
+        mm = mag_obs[i] - mres[i]
+        eo[jm] += mag_w[i] * math.exp(-0.4 * _LN10 * mag_obs[i])
+        em[jm] += mag_w[i] * math.exp(-0.4 * _LN10 * mm)
+    e = np.empty(n_sta)
+    for j in range(n_sta):
+        if not (eo[j] > 0.0 and em[j] > 0.0):
+            return -np.inf
+        e[j] = math.log(eo[j] / em[j])
+    # covariance sE^2 11^T + sc^2 I: mean along 1, deviations orthogonal to it
+    m = n_sta
+    mean = 0.0
+    for j in range(m):
+        mean += e[j]
+    mean /= m
+    dev = 0.0
+    for j in range(m):
+        dev += (e[j] - mean) ** 2
+    v1 = sc * sc + m * sE * sE         # eigenvalue along 1 / sqrt(m)
+    out = -0.5 * (m * mean * mean / v1 + math.log(v1))
+    out += -0.5 * (dev / (sc * sc) + (m - 1) * math.log(sc * sc))
+    return out - 0.5 * m * math.log(2.0 * math.pi)
+
+
+@njit(cache=True)
 def ablation_loglike_packed(theta, fl, it):
     """Log-likelihood of ``theta`` (module docstring): the angular residuals' noise density
-    (Gaussian per station, d = 2, or Student-t) plus the magnitudes' (d = 1, same family);
-    ``-inf`` outside the support."""
+    (Gaussian per station, d = 2, or Student-t) plus the magnitudes' (``mag_mode`` 0: one
+    scale per station, same family; 1: the photometric energy per station,
+    :func:`_energy_loglike`); ``-inf`` outside the support."""
     n, M, nm, Mm = it[0], it[1], it[10], it[11]
-    i_sig, i_sigm, family = it[3], it[4], it[5]
+    i_sig, i_sigm, family, mag_mode = it[3], it[4], it[5], it[14]
     nu, lss = fl[5], fl[6]
-    (_, _, _, _, sig_fixed, sigm_fixed, _, _, _, _, _, scale, _, _, _, _, _, _, _, _, station,
-     _, mag_row, mag_sidx) = _unpack(fl, it)
+    (_, _, _, _, sig_fixed, sigm_fixed, _, _, _, _, _, scale, _, _, _, _, _, mag_obs, _, _,
+     station,
+     _, mag_row, mag_sidx, mag_w) = _unpack(fl, it)
     sigma = np.empty(M)
     for j in range(M):
         sigma[j] = theta[i_sig + j] if i_sig >= 0 else sig_fixed[j]
@@ -332,20 +379,26 @@ def ablation_loglike_packed(theta, fl, it):
             Q[station[k]] += (res[k, 0] ** 2 + res[k, 1] ** 2) / (scale[k] * scale[k])
             cnt[station[k]] += 1.0
         total = _gauss_total(Q, cnt, sigma, 2, lss)
-        if nm > 0:
-            Qm = np.zeros(Mm)
-            cm = np.zeros(Mm)
-            for i in range(nm):
-                jm = mag_sidx[station[mag_row[i]]]
-                Qm[jm] += mres[i] * mres[i]
-                cm[jm] += 1.0
-            total += _gauss_total(Qm, cm, sigm, 1, 0.0)
     else:
         for k in range(n):
             s = sigma[station[k]] * scale[k]
             qk = res[k, 0] ** 2 + res[k, 1] ** 2
             total += -2.0 * math.log(s) - 0.5 * (nu + 2.0) * math.log1p(qk / (nu * s * s))
         total += n * _t_const(nu, 2)
+    if nm > 0 and mag_mode == 1:
+        n_sta = 0
+        for j in range(M):
+            n_sta += 1 if mag_sidx[j] >= 0 else 0
+        total += _energy_loglike(mres, mag_obs, mag_row, station, mag_sidx, mag_w, n_sta)
+    elif nm > 0 and family == 0:
+        Qm = np.zeros(Mm)
+        cm = np.zeros(Mm)
+        for i in range(nm):
+            jm = mag_sidx[station[mag_row[i]]]
+            Qm[jm] += mres[i] * mres[i]
+            cm[jm] += 1.0
+        total += _gauss_total(Qm, cm, sigm, 1, 0.0)
+    elif nm > 0:
         for i in range(nm):
             s = sigm[mag_sidx[station[mag_row[i]]]]
             total += -math.log(s) - 0.5 * (nu + 1.0) * math.log1p(mres[i] ** 2 / (nu * s * s))

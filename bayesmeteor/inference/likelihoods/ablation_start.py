@@ -7,8 +7,9 @@ Gamma A rho^(-2/3) m^(-1/3)``, the drag per unit air density and v^2), ``ln_sigm
 ``ln(tau m)`` (with magnitudes) in place of ``ln_m, ln_rho, ln_gamma_a, ln_tau``; weights are
 the per-station RMS residuals (angles) and the nominal magnitude noise, recomputed once; weak
 pseudo-observations keep ``ln B`` and ``ln_sigma`` finite where the track does not resolve the
-deceleration. Starts: ``B`` from the MPF deceleration at the anchor (and 1/e^2, e^2 times it)
-and two ablation coefficients; the best fit is kept. Then ``(ln_m, ln_rho, ln_gamma_a,
+deceleration. Starts: ``B`` from the MPF deceleration at the anchor (and 1/e^2, e^2 times it),
+each with an early onset and a larger ablation coefficient and with an onset just below the
+begin point and a smaller one; the best fit is kept. Then ``(ln_m, ln_rho, ln_gamma_a,
 ln_tau)`` is the point nearest the priors' centres (in prior widths) that gives the fitted
 ``B`` and ``tau m``, with ``rho`` and ``m`` kept inside their prior ranges.
 """
@@ -63,24 +64,25 @@ def physical_from_identified(ln_b: float, ln_lum: float | None) -> np.ndarray:
 
 
 def _theta(model, u):
-    """Core vector of the identified coordinates ``u``."""
+    """Core vector of the identified coordinates ``u = (xi, eta, x, y, z, v_mid, ln B,
+    ln_sigma, h_onset, [ln(tau m)], dt...)``."""
     nc = len(model._core_names)
     has = model.has_mags
     core = np.empty(nc)
     core[:6] = u[:6]
     ln_b, ln_sig = u[6], u[7]
-    ln_lum = u[8] if has else None
-    j = 9 if has else 8
+    ln_lum = u[9] if has else None
+    j = 10 if has else 9
     if has:
         ln_m = ln_lum - A._LN_TAU0
         ln_rho = 1.5 * (A._LN_GA0 - ln_b - ln_m / 3.0)
     else:
         ln_rho = _LN_RHO_C
         ln_m = 3.0 * (A._LN_GA0 - 2.0 / 3.0 * ln_rho - ln_b)
-    core[6:10] = ln_m, ln_rho, A._LN_GA0, ln_sig
+    core[6:11] = ln_m, ln_rho, A._LN_GA0, ln_sig, u[8]
     if has:
-        core[10] = A._LN_TAU0
-    core[10 + int(has):] = u[j:]
+        core[11] = A._LN_TAU0
+    core[11 + int(has):] = u[j:]
     return core
 
 
@@ -88,22 +90,27 @@ def _fit(model, u0, w_ang, w_mag, ln_b0):
     """Least squares from ``u0`` in units of typical posterior widths (so that the step
     tolerances mean the same for every coordinate)."""
     n_ang = 2 * model.t.size
-    n_mag = model.mag_row.size
-    scale = np.concatenate([[1e-6, 1e-6, 1.0, 1.0, 1.0, 1.0, 1e-2, 1e-2],
+    energy = model.mag_mode == 1
+    n_mag = model.mag_stations.size if energy else model.mag_row.size
+    s_e = math.hypot(model.energy_sigma, model.energy_station_sigma)
+    scale = np.concatenate([[1e-6, 1e-6, 1.0, 1.0, 1.0, 1.0, 1e-2, 1e-2, 10.0],
                             [1e-2] * int(model.has_mags), [1e-4] * model.free.size])
 
     def fun(z):
         u = u0 + z * scale
         res, mres = model.all_residuals(_theta(model, u))
-        out = np.empty(n_ang + n_mag + 2)
+        out = np.empty(n_ang + n_mag + 3)
         out[:n_ang] = (res * w_ang[:, None]).ravel()
-        out[n_ang:n_ang + n_mag] = mres * w_mag
-        out[-2] = (u[6] - ln_b0) / 4.0
-        out[-1] = (u[7] - math.log(5e-8)) / 3.0
+        if n_mag:
+            out[n_ang:n_ang + n_mag] = (model.energy_ratios(mres) / s_e if energy
+                                        else mres * w_mag)
+        out[-3] = (u[6] - ln_b0) / 4.0
+        out[-2] = (u[7] - math.log(5e-8)) / 3.0
+        out[-1] = (u[8] - model.onset_m) / model.onset_sd_m
         return np.where(np.isfinite(out), out, 1e6)
 
     def jac(z):
-        J = np.empty((n_ang + n_mag + 2, z.size))
+        J = np.empty((n_ang + n_mag + 3, z.size))
         for i in range(z.size):
             d = np.zeros(z.size)
             d[i] = 1e-3
@@ -125,36 +132,38 @@ def start_point(model) -> np.ndarray:
     has = model.has_mags
     sigm = model.sigma_mag0
     best = None
-    for ln_b0 in (ln_b_mpf, ln_b_mpf - 2.0, ln_b_mpf + 2.0):
-        for ln_sig0 in _LN_SIGMA_STARTS:
-            u = np.concatenate([[0.0, 0.0, 0.0, 0.0, 0.0, v, ln_b0, ln_sig0],
-                                [0.0] * int(has), dts])
-            if has:
-                # the luminosity scale that centres the magnitude residuals
-                _, mres = model.all_residuals(_theta(model, u))
-                if not np.all(np.isfinite(mres)):
-                    continue
-                u[8] = -float(np.mean(mres)) * math.log(10.0) / 2.5
-            res, _ = model.all_residuals(_theta(model, u))
-            if not np.all(np.isfinite(res)):
+    starts = [(b, s, h) for b in (ln_b_mpf, ln_b_mpf - 2.0, ln_b_mpf + 2.0)
+              for s, h in zip(_LN_SIGMA_STARTS, (model.onset_m + model.onset_sd_m,
+                                                 model.onset_m - 0.5 * model.onset_sd_m))]
+    for ln_b0, ln_sig0, h_on in starts:
+        u = np.concatenate([[0.0, 0.0, 0.0, 0.0, 0.0, v, ln_b0, ln_sig0, h_on],
+                            [0.0] * int(has), dts])
+        if has:
+            # the luminosity scale that centres the magnitude residuals
+            _, mres = model.all_residuals(_theta(model, u))
+            if not np.all(np.isfinite(mres)):
                 continue
-            w_ang = _station_weights(model, res)
-            w_mag = np.full(model.mag_row.size, 1.0 / sigm)
-            for _ in range(2):
-                u, cost = _fit(model, u, w_ang, w_mag, ln_b_mpf)
-                res, mres = model.all_residuals(_theta(model, u))
-                if not np.all(np.isfinite(res)):
-                    break
-                w_ang = _station_weights(model, res)
-                if has and np.all(np.isfinite(mres)):
-                    w_mag = np.full(mres.size, 1.0 / max(float(np.sqrt(np.mean(mres ** 2))),
-                                                         0.01))
+            u[9] = -float(np.mean(mres)) * math.log(10.0) / 2.5
+        res, _ = model.all_residuals(_theta(model, u))
+        if not np.all(np.isfinite(res)):
+            continue
+        w_ang = _station_weights(model, res)
+        w_mag = np.full(model.mag_row.size, 1.0 / sigm)
+        for _ in range(2):
+            u, cost = _fit(model, u, w_ang, w_mag, ln_b_mpf)
             res, mres = model.all_residuals(_theta(model, u))
             if not np.all(np.isfinite(res)):
-                continue
-            score = _neg_loglike(model, res, mres)
-            if best is None or score < best[0]:
-                best = (score, u)
+                break
+            w_ang = _station_weights(model, res)
+            if has and np.all(np.isfinite(mres)):
+                w_mag = np.full(mres.size, 1.0 / max(float(np.sqrt(np.mean(mres ** 2))),
+                                                     0.01))
+        res, mres = model.all_residuals(_theta(model, u))
+        if not np.all(np.isfinite(res)):
+            continue
+        score = _neg_loglike(model, res, mres)
+        if best is None or score < best[0]:
+            best = (score, u)
     if best is None:
         from bayesmeteor.errors import ConvergenceError
 
@@ -163,10 +172,11 @@ def start_point(model) -> np.ndarray:
                                "any single-body solution)")
     u = best[1]
     core = _theta(model, u)
-    ln_lum = u[8] if has else None
+    ln_lum = u[9] if has else None
     core[6], core[7], core[8], tau = physical_from_identified(u[6], ln_lum)
+    core[10] = float(np.clip(core[10], A._H_ONSET_RANGE[0] + 1.0, A._H_ONSET_RANGE[1] - 1.0))
     if has:
-        core[10] = tau
+        core[11] = tau
     return core
 
 
