@@ -27,6 +27,9 @@ Sub-commands (each prints a table and merges its figures into
     ``benchmarks/results/bench_ablation_coverage_<case>.json``, so several cases may run at
     once; a case resumes where it stopped).
 
+Every method gets ``reference_station`` = the system's first station when it saw the meteor
+(the simulator's true clock; :func:`reference_option`).
+
 Cases (``--case``): ``camo-DRA``, ``moderate-GEM`` (the simulator's defaults: CBK single body
 with Knudsen-Langmuir ablation and heat balance, NRLMSISE-00), and robustness runs on CAMO
 Draconids: ``camo-DRA-expatm`` (data from the isothermal exponential atmosphere, H = 6 km,
@@ -185,6 +188,18 @@ def _interval_stats(a, truth):
             "in68": bool(lo68 <= truth <= hi68), "in95": bool(lo95 <= truth <= hi95)}
 
 
+def reference_option(case: str, event) -> dict:
+    """``reference_station`` = the system's first station (the simulator's true clock: the
+    truth's offsets are relative to it) when it saw the meteor, as a trusted clock would be
+    chosen; else the solvers' default. With another reference the whole event's clock is off
+    by that station's offset (up to 1 s), and the Earth's rotation over it biases every
+    solver (94 m/s in v_inf on one noise-free CAMO Geminid)."""
+    from bayesmeteor.simulate.systems import get_system
+
+    ref = get_system(CASES[case][0]).stations[0].id
+    return {"reference_station": ref} if ref in event.station_ids else {}
+
+
 def run_one(case: str, index: int) -> dict:
     from bayesmeteor.evaluation.calibration import calibration_inputs
 
@@ -194,17 +209,19 @@ def run_one(case: str, index: int) -> dict:
         ev = simulate_case(case, index)
         tr = ev.truth
         rec["event"] = ev.name
+        ref = reference_option(case, ev)
+        rec["reference_station"] = ref.get("reference_station")
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             try:
                 mpf = bm.solve(ev, "mpf-linear", min_convergence_deg=0.0,
-                               require_overlap=False, uncertainty=False)
+                               require_overlap=False, uncertainty=False, **ref)
                 rec["mpf_dvg_km_s"] = (None if mpf.orbit is None
                                        else mpf.orbit.vg_m_s / 1e3 - tr["vg_km_s"])
             except Exception as exc:  # the baseline may fail where the posterior does not
                 rec["mpf_error"] = f"{type(exc).__name__}: {exc}"
             t0 = time.perf_counter()
-            sol = bm.solve(ev, "bayes-ablation", seed=index, **model_opts)
+            sol = bm.solve(ev, "bayes-ablation", seed=index, **model_opts, **ref)
             rec["wall_s"] = time.perf_counter() - t0
         dt = sol.extra["posterior"]
         post = dt["posterior"]

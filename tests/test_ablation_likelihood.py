@@ -245,6 +245,22 @@ def test_exact_data_recovery():
     assert sep < 1e-5
 
 
+def test_heat_balance_data_recovery():
+    """Noise-free data of the simulator's own physics (Knudsen-Langmuir ablation with the heat
+    balance, not the likelihood's onset law), with its true clock as the reference: v_inf and
+    the speed lost before the first point to < 3 m/s (of 77 m/s)."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        ev = simulate_one("camo", "DRA", seed=2, index=1, noise=False)
+        m = AblationModel(ev, solver_options={"reference_station": "tavis"})
+    d = m.derived(m.initial_point()[None, :])
+    tr = ev.truth
+    dv_true = tr["v_init_two_body_km_s"] - tr["v_init_km_s"]
+    assert dv_true > 0.05
+    assert abs(d["v_inf"][0] - tr["v_top_km_s"]) < 3e-3
+    assert abs(d["dv_before_first_point"][0] - dv_true) < 3e-3
+
+
 def test_angles_only_and_white_magnitudes(camo_event):
     m0 = AblationModel(camo_event, magnitudes="none")
     assert "ln_tau" not in m0.param_names and not m0.has_mags

@@ -42,10 +42,10 @@ Parameters (``param_names``)
 ``v_mid`` (m/s)
     Speed at ``t_a``. ``v_inf`` (the speed at ``h_top``) is derived: the posterior is close to
     Gaussian in ``v_mid`` and the deceleration, not in ``v_inf``.
-``ln_m`` (log kg), ``ln_rho`` (log kg/m^3), ``ln_gamma_a``, ``ln_sigma`` (log s^2/m^2),
-``h_onset`` (m), ``ln_tau`` (with magnitudes)
-    Mass at ``t_a``, bulk density, drag coefficient times shape factor (Gamma A), ablation
-    coefficient, onset height of ablation and luminous efficiency. The onset
+``ln_m``, ``ln_rho``, ``ln_gamma_a``, ``ln_sigma``, ``h_onset``, ``ln_tau`` (with magnitudes)
+    Mass at ``t_a`` (log kg), bulk density (log kg/m^3), drag coefficient times shape factor
+    (Gamma A, log), ablation coefficient (log s^2/m^2), onset height of ablation (m) and
+    luminous efficiency (log). The onset
     (:mod:`bayesmeteor.models.single_body`) is needed because a body heats before it ablates:
     the classical constant sigma from the top makes it lose mass in proportion to its
     deceleration above the first point (40 % for a CAMO Draconid), which lowers the drag there
@@ -201,8 +201,17 @@ class AblationModel(RayModel):
     p0m_w : float or {station: W}
         Power of a zero-magnitude meteor (default: the station's ``meta["p0m_w"]``, else
         :data:`DEFAULT_P0M_W`).
+    magnitude_noise : "energy" or "white"
+        Photometry through each station's summed light (default) or frame by frame (module
+        docstring).
+    energy_sigma, energy_station_sigma : float
+        Model error common to the stations and calibration error per station of the summed
+        light (ln units; 0.3, 0.2).
     sigma_mag, sigma_mag_log : float
-        Centre (mag) and log-width of the magnitude noise priors.
+        Centre (mag) and log-width of the magnitude noise priors (``"white"``).
+    onset_m, onset_sd_m : float
+        Centre (default: the point solution's begin height) and width (5 km) of the normal
+        prior of ``h_onset`` (m).
     v_bounds : (lo, hi), optional
         Support of ``v_inf`` (m/s; default escape speed .. 73 km/s).
     rtol : float
