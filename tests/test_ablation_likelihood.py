@@ -186,7 +186,7 @@ def test_contract_and_parameters(camo_model):
     m = camo_model
     check_model(m, m.default_priors())
     assert m.param_names[:12] == ("xi", "eta", "x", "y", "z", "v_mid", "ln_m", "ln_rho",
-                                  "ln_gamma_a", "ln_sigma", "h_onset", "ln_tau")
+                                  "ln_gamma_a", "ln_sigma_mid", "h_onset", "ln_tau")
     assert m.param_names[-2:] == ("sigma_tavis", "sigma_elgin")
     assert m.has_mags and m.mag_mode == 1
     x = m.initial_point()
@@ -216,7 +216,11 @@ def test_derived_quantities(camo_model, camo_event):
     assert d["dv_before_first_point"][0] == pytest.approx(
         tr["v_init_two_body_km_s"] - tr["v_init_km_s"], abs=0.02)
     # V_g from energy conservation from h_top (180 km, where v_inf is defined)
-    assert d["sigma"][0] == pytest.approx(math.exp(x[9]) * 1e6)
+    # sigma = sigma_mid (1 + (rho_on / rho_mid)^2) >= sigma_mid
+    atm = m.atmosphere
+    rho_mid, rho_on = atm.density(m.height_m), atm.density(x[10])
+    assert d["sigma"][0] == pytest.approx(math.exp(x[9]) * 1e6 * (1 + (rho_on / rho_mid) ** 2),
+                                          rel=1e-3)
     assert d["rho"][0] == pytest.approx(math.exp(x[7]))
 
 

@@ -42,14 +42,16 @@ Parameters (``param_names``)
 ``v_mid`` (m/s)
     Speed at ``t_a``. ``v_inf`` (the speed at ``h_top``) is derived: the posterior is close to
     Gaussian in ``v_mid`` and the deceleration, not in ``v_inf``.
-``ln_m``, ``ln_rho``, ``ln_gamma_a``, ``ln_sigma``, ``h_onset``, ``ln_tau`` (with magnitudes)
+``ln_m``, ``ln_rho``, ``ln_gamma_a``, ``ln_sigma_mid``, ``h_onset``, ``ln_tau`` (magnitudes)
     Mass at ``t_a`` (log kg), bulk density (log kg/m^3), drag coefficient times shape factor
-    (Gamma A, log), ablation coefficient (log s^2/m^2), onset height of ablation (m) and
+    (Gamma A, log), the effective ablation coefficient at ``P`` (log s^2/m^2: ``sigma / (1 +
+    (rho_on / rho(P))^2)``, what the track measures; sampling it instead of ``sigma`` removes
+    the curved ridge between ``sigma`` and the onset), onset height of ablation (m) and
     luminous efficiency (log). The onset
     (:mod:`bayesmeteor.models.single_body`) is needed because a body heats before it ablates:
     the classical constant sigma from the top makes it lose mass in proportion to its
     deceleration above the first point (40 % for a CAMO Draconid), which lowers the drag there
-    and so the speed lost (by ~13 %, 10 m/s). The angles fix ``B``, ``sigma`` and weakly
+    and so the speed lost (by ~13 %, 10 m/s). The angles fix ``B``, ``sigma_mid`` and weakly
     ``h_onset``, the magnitudes ``tau m``; the rest follows from the priors (a flat, linear
     direction in these logs).
 ``dt_<station>`` (s), ``sigma_<station>`` (rad)
@@ -60,17 +62,18 @@ radiant; ``x, y, z`` uniform within +-100 km; ``v_mid`` uniform 1-73 km/s, with 
 ``v_inf`` in [escape speed at ``h_top``, 73 km/s] (``v_bounds`` on ``v_inf``); ``ln_m`` uniform
 on [ln 1e-10, ln 1e4] (log-uniform mass); ``ln_rho`` uniform on [ln 100, ln 8000] (cometary to
 iron); ``ln_gamma_a`` normal, median 1.21 (a sphere with Gamma = 1, WMPL's), sigma 0.35;
-``ln_sigma`` uniform on [ln 1e-9, ln 1e-6] (0.001-1 s^2/km^2); ``h_onset`` normal around the
-height of the first detected point (``onset_m``, default the point solution's begin height),
-sigma ``onset_sd_m`` = 5 km (about a scale height), truncated to [60, 200] km: faint meteors
-become visible when they start to ablate (the heat-balance model puts the onset within a few
-km of the first detection of CAMO and moderate-FOV meteors, and the drag-work light makes
-brighter bodies visible a little before it); ``ln_tau`` normal, median 0.7 % (WMPL's and
-Campbell-Brown & Koschny's value), sigma 1.0 (a factor 2.7: published luminous efficiencies of
-faint meteors range over ~0.1-5 %); clock corrections uniform within +-``max_toffset``; angular
-noise scales log-normal around their nominal (as every ray model); with
-``magnitude_noise="white"`` magnitude noise scales log-normal around ``sigma_mag`` (0.2 mag),
-``sigma_mag_log`` 1.0.
+uniform in ``ln sigma`` on [ln 1e-9, ln 1e-6] (0.001-1 s^2/km^2; the support of the derived
+``sigma`` with a flat prior on ``ln_sigma_mid``, the Jacobian being 1); ``h_onset`` normal
+around the height of the first detected point (``onset_m``, default the point solution's
+begin height), sigma ``onset_sd_m`` = 5 km (about a scale height), truncated to [60, 200] km:
+faint meteors become visible when they start to ablate (the heat-balance model puts the onset
+within a few km of the first detection of CAMO and moderate-FOV meteors, and the drag-work
+light makes brighter bodies visible a little before it); ``ln_tau`` normal, median 0.7 %
+(WMPL's and Campbell-Brown & Koschny's value), sigma 1.0 (a factor 2.7: published luminous
+efficiencies of faint meteors range over ~0.1-5 %); clock corrections uniform within
++-``max_toffset``; angular noise scales log-normal around their nominal (as every ray model);
+with ``magnitude_noise="white"`` magnitude noise scales log-normal around ``sigma_mag``
+(0.2 mag), ``sigma_mag_log`` 1.0.
 
 Derived (every draw): the names of :data:`~.base.DERIVED_NAMES`, computed at the begin point
 (the first used frame of the MPF begin station) from the modelled position and velocity
@@ -129,7 +132,7 @@ _LN_GA0, _SIG_LN_GA = math.log(1.21), 0.35
 _RHO_RANGE = (100.0, 8000.0)
 _M_RANGE = (1e-10, 1e4)
 _SIGMA_RANGE = (1e-9, 1e-6)
-_PHYS = ("v_mid", "ln_m", "ln_rho", "ln_gamma_a", "ln_sigma", "h_onset")
+_PHYS = ("v_mid", "ln_m", "ln_rho", "ln_gamma_a", "ln_sigma_mid", "h_onset")
 _PHYS_UNITS = ("m/s", "log(kg)", "log(kg/m^3)", "log(1)", "log(s^2/m^2)", "m")
 _H_ONSET_RANGE = (60.0e3, 200.0e3)
 
@@ -597,7 +600,8 @@ class AblationModel(RayModel):
                "v_mid": Uniform(V_MIN_DECELERATED_M_S, V_MAX_HELIO_M_S),
                "ln_m": Uniform(*np.log(_M_RANGE)), "ln_rho": Uniform(*np.log(_RHO_RANGE)),
                "ln_gamma_a": Normal(_LN_GA0, _SIG_LN_GA),
-               "ln_sigma": Uniform(*np.log(_SIGMA_RANGE)),
+               "ln_sigma_mid": Uniform(math.log(_SIGMA_RANGE[0]) - 25.0,
+                                       math.log(_SIGMA_RANGE[1])),
                "h_onset": TruncatedNormal(self.onset_m, self.onset_sd_m, *_H_ONSET_RANGE)}
         if self.has_mags:
             out["ln_tau"] = Normal(_LN_TAU0, _SIG_LN_TAU)
@@ -627,10 +631,11 @@ class AblationModel(RayModel):
     def draw_states(self, theta_samples) -> dict:
         """Per-draw model states (:func:`~.ablation_kernel.ablation_draw_states`)."""
         th = np.ascontiguousarray(np.atleast_2d(np.asarray(theta_samples, float)))
-        Xb, Rb, vb, vfree, tb, vtop, mu_top, ok = K.ablation_draw_states(
+        Xb, Rb, vb, vfree, tb, vtop, mu_top, sig, ok = K.ablation_draw_states(
             th, *self._packed_fine, self.begin_station, self.t_raw_begin)
         return {"begin_gcrs_m": Xb, "radiant_begin": Rb, "v_begin": vb, "v_free_begin": vfree,
-                "t_begin": tb, "v_inf": vtop, "mass_ratio_top": mu_top, "ok": ok.astype(bool)}
+                "t_begin": tb, "v_inf": vtop, "mass_ratio_top": mu_top, "sigma": sig,
+                "ok": ok.astype(bool)}
 
     def derived(self, theta_samples):
         th = np.ascontiguousarray(np.atleast_2d(np.asarray(theta_samples, float)))
@@ -643,7 +648,7 @@ class AblationModel(RayModel):
         out["v_inf"] = s["v_inf"] / 1e3
         out["m0"] = np.exp(th[:, 6]) * s["mass_ratio_top"]
         out["rho"] = np.exp(th[:, 7])
-        out["sigma"] = np.exp(th[:, 9]) * 1e6
+        out["sigma"] = s["sigma"] * 1e6
         if self.has_mags:
             out["lum_eff"] = np.exp(th[:, K.N_PHYS])
         out["dv_before_first_point"] = (s["v_free_begin"] - s["v_begin"]) / 1e3

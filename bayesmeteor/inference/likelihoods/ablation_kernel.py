@@ -5,11 +5,12 @@ derived quantities need. Frame GCRS, SI units, angles in rad.
 ``theta`` layout (:data:`I_KIN` ...): ``xi, eta`` (radiant in the tangent plane of the frame's
 ``r0``), ``x, y, z`` (position at the anchor time ``t_a``: ``A + x e_east + y e_north + z r0``),
 ``v_mid`` (speed at ``t_a``, m/s), ``ln_m`` (mass at ``t_a``, ln kg), ``ln_rho`` (bulk density,
-ln kg/m^3), ``ln_gamma_a`` (drag-shape factor Gamma A, ln), ``ln_sigma`` (ablation coefficient,
-ln s^2/m^2), ``h_onset`` (height of the ablation onset, m; the kernel uses the air density
-there, ``rho_on``), ``ln_tau`` (luminous efficiency, ln; only with magnitudes), the free clock
+ln kg/m^3), ``ln_gamma_a`` (drag-shape factor Gamma A, ln), ``ln_sigma_mid`` (effective
+ablation coefficient at ``P``, ``sigma / (1 + (rho_on / rho(P))^2)``, ln s^2/m^2),
+``h_onset`` (height of the ablation onset, m; the kernel uses the air density there,
+``rho_on``), ``ln_tau`` (luminous efficiency, ln; only with magnitudes), the free clock
 corrections (s), the angular noise scales (rad, one per station), the magnitude noise scales
-(mag, one per station with magnitudes).
+(mag, one per station with magnitudes, ``mag_mode`` 0).
 
 Model of ray ``k`` (station ``j``, model time ``tau = t_raw + dt_j - t_a``): the line state of
 :func:`bayesmeteor.models.single_body.integrate_line` (``B = Gamma A rho^(-2/3) m^(-1/3)``,
@@ -50,12 +51,20 @@ from bayesmeteor.models.mpf_drop import (
     _drop_many,
     _drop_setup,
 )
-from bayesmeteor.models.single_body import NQ, eval_line, integrate_line, line_log_luminosity
+from bayesmeteor.models.single_body import (
+    NQ,
+    ONSET_STEEPNESS,
+    eval_line,
+    integrate_line,
+    line_log_luminosity,
+)
 
 __all__ = ["I_KIN", "I_LN_M", "I_LN_RHO", "I_LN_GA", "I_LN_SIGMA", "I_H_ON", "N_PHYS", "pack",
            "ablation_loglike_packed", "ablation_residuals", "ablation_draw_states"]
 
 I_KIN, I_LN_M, I_LN_RHO, I_LN_GA, I_LN_SIGMA, I_H_ON = 5, 6, 7, 8, 9, 10
+#: Support of the asymptotic ablation coefficient sigma [s^2/m^2] (0.001-1 s^2/km^2).
+LN_SIGMA_MIN, LN_SIGMA_MAX = math.log(1e-9), math.log(1e-6)
 N_PHYS = 11          # theta entries before ln_tau / the clock corrections
 _LN10 = math.log(10.0)
 _NF, _NI = 16, 15
@@ -177,7 +186,7 @@ def _solve(theta, fl, it, taus_out):
     if not (v_mid > v_min):
         return 3, empty, 0, np.nan, y_top, q, P, R, dts
     lnB = theta[I_LN_GA] - (2.0 / 3.0) * theta[I_LN_RHO] - theta[I_LN_M] / 3.0
-    if not (-40.0 < lnB < 40.0 and -40.0 < theta[I_LN_SIGMA] < 0.0):
+    if not (-40.0 < lnB < 40.0 and -60.0 < theta[I_LN_SIGMA] < 0.0):
         return 3, empty, 0, np.nan, y_top, q, P, R, dts
     pc = 0.0
     pr = 0.0
@@ -191,8 +200,14 @@ def _solve(theta, fl, it, taus_out):
         ppr += P[i] * R[i]
     q[0], q[1], q[2], q[3], q[4], q[5] = pc, pr, n_curv, pp, ppr, gm
     q[6] = math.exp(lnB)
-    q[7] = math.exp(theta[I_LN_SIGMA])
     q[8] = table_log_density(theta[I_H_ON], h0, dh, coeffs)
+    # theta holds the effective coefficient at the anchor, sigma_eff(rho(P)) (what the track
+    # measures); sigma = sigma_eff (1 + (rho_on / rho_P)^k), inside its support
+    ln_rho_p = table_log_density(math.sqrt(pc) - n_curv, h0, dh, coeffs)
+    ln_sigma = theta[I_LN_SIGMA] + math.log1p(math.exp(ONSET_STEEPNESS * (q[8] - ln_rho_p)))
+    if not (LN_SIGMA_MIN <= ln_sigma <= LN_SIGMA_MAX):
+        return 3, empty, 0, np.nan, y_top, q, P, R, dts
+    q[7] = math.exp(ln_sigma)
     y0 = np.array([0.0, v_mid, 0.0])
     table, nrow, st, tau_top, y_top = integrate_line(y0, q, h0, dh, coeffs, h_top, lo, hi,
                                                      h_first, atol, rtol, max_steps, v_min)
@@ -411,7 +426,8 @@ def ablation_draw_states(thetas, fl, it, jb, t_raw_b):
     """Per draw (rows of ``thetas``): the begin point (station ``jb``'s first used frame, raw
     time ``t_raw_b``): position (n, 3) m, unit radiant of the velocity there (n, 3), model
     speed, drag-free (two-body) speed, corrected time; the speed at ``h_top`` (v_inf), the
-    mass ratio ``m(h_top) / m(t_a)`` and a flag (1 where the draw integrates)."""
+    mass ratio ``m(h_top) / m(t_a)``, the asymptotic ablation coefficient sigma (s^2/m^2) and a
+    flag (1 where the draw integrates)."""
     nd = thetas.shape[0]
     n, gmode = it[0], it[8]
     gm, gfactor, t_a = fl[3], fl[4], fl[0]
@@ -422,14 +438,16 @@ def ablation_draw_states(thetas, fl, it, jb, t_raw_b):
     tb = np.full(nd, np.nan)
     vtop = np.full(nd, np.nan)
     mu_top = np.full(nd, np.nan)
+    sig = np.full(nd, np.nan)
     ok = np.zeros(nd, dtype=np.int64)
     taus = np.empty(n)
     ys = np.empty(3)
     kin = np.empty(1)
     for i in range(nd):
-        st, table, nrow, _, y_top, _, P, R, dts = _solve(thetas[i], fl, it, taus)
+        st, table, nrow, _, y_top, q, P, R, dts = _solve(thetas[i], fl, it, taus)
         if st != 0:
             continue
+        sig[i] = q[7]
         tau = t_raw_b + dts[jb] - t_a
         if not eval_line(table, nrow, tau, ys):
             continue
@@ -464,4 +482,4 @@ def ablation_draw_states(thetas, fl, it, jb, t_raw_b):
         tb[i] = t_a + tau
         mu_top[i] = math.exp(y_top[2])
         ok[i] = 1
-    return Xb, Rb, vb, vfree, tb, vtop, mu_top, ok
+    return Xb, Rb, vb, vfree, tb, vtop, mu_top, sig, ok
