@@ -380,6 +380,26 @@ def test_simulator_takes_an_ablation_model():
         is SIGMA_LAW
 
 
+def _with_mags(event, shift):
+    sts = [dataclasses.replace(st, mag=st.mag + shift.get(st.id, 0.0)) for st in event.stations]
+    return bm.Event(event.reference_utc, sts, name=event.name, truth=event.truth,
+                    conventions=event.conventions)
+
+
+def test_implausible_photometry_is_ignored_with_a_warning(camo_event, camo_model):
+    """A flux column read as magnitudes, or two stations whose light disagrees by > 5 mag:
+    their photometry is dropped, the angles still used."""
+    ev = _with_mags(camo_event, {"elgin": 1e5})
+    m = AblationModel(ev, point=camo_model.point)
+    assert list(m.mag_stations) == [0] and "ln_tau" in m.param_names
+    assert any("elgin" in w and "not magnitudes" in w for w in m.warnings())
+    ev2 = _with_mags(camo_event, {"elgin": 8.0})
+    m2 = AblationModel(ev2, point=camo_model.point)
+    assert not m2.has_mags and "ln_tau" not in m2.param_names
+    assert sum("disagrees" in w for w in m2.warnings()) == 2
+    assert math.isfinite(m2.log_likelihood(m2.initial_point()))
+
+
 def test_atmosphere_option(camo_event, camo_model):
     tab = AtmosphereTable.from_polynomial()
     m = AblationModel(camo_event, point=camo_model.point, atmosphere=tab)

@@ -125,6 +125,8 @@ DEFAULT_P0M_W = 840.0
 """Power of a zero-magnitude meteor [W] when neither the option nor the station gives one
 (WMPL's MetSim default)."""
 _V_MIN_ODE = 1000.0
+MAG_LIMIT = 30.0
+"""Magnitudes beyond +-MAG_LIMIT make a station's photometry be ignored (with a warning)."""
 SAMPLING_ATOL_FACTOR = 100.0
 """Factor on the integration tolerances of the sampled likelihood (see ``AblationModel._pack``)."""
 _LN_TAU0, _SIG_LN_TAU = math.log(0.007), 1.0
@@ -324,19 +326,23 @@ class AblationModel(RayModel):
             raise ValidationError(f"onset_m = {onset_m!r} must be within {_H_ONSET_RANGE} m")
         self.energy_sigma = float(energy_sigma)
         self.energy_station_sigma = float(energy_station_sigma)
-        self._setup_energy(magnitude_noise)
         jb = ids.index(sol.begin["station"])
         self.begin_station = jb
         self.t_raw_begin = float(self.t_raw[self.station == jb][0])
         self.gfactor = gf
-        names = ("xi", "eta", "x", "y", "z") + _PHYS + (("ln_tau",) if self.has_mags else ())
-        self._core_names = names + tuple(f"dt_{ids[j]}" for j in self.free)
-        self._core_units = (("rad", "rad", "m", "m", "m") + _PHYS_UNITS
-                            + (("log(1)",) if self.has_mags else ()) + ("s",) * self.free.size)
         self._sig_fixed = np.full(len(ids), 1e-4)
-        self._pack()
-        from bayesmeteor.inference.likelihoods.ablation_start import start_point
+        from bayesmeteor.inference.likelihoods.ablation_start import (
+            inconsistent_mag_stations,
+            start_point,
+        )
 
+        self._magnitude_noise = magnitude_noise
+        self._setup_parameters()
+        bad = inconsistent_mag_stations(self) if self.has_mags else []
+        if bad:
+            self._drop_mag_stations(bad, "its summed light disagrees with the other stations' "
+                                    "by more than a factor 100 (5 mag) at the start")
+            self._setup_parameters()
         self._core0 = start_point(self)
         self._finish_noise()
         nc = len(self._core_names)
@@ -366,11 +372,13 @@ class AblationModel(RayModel):
         ok = np.isfinite(mags)
         self.mag_row = np.ascontiguousarray(np.flatnonzero(ok), dtype=np.int64)
         self.mag_obs = np.ascontiguousarray(mags[ok])
-        present = sorted(set(self.station[self.mag_row].tolist()))
-        self.mag_stations = np.array(present, dtype=np.int64)
-        self.mag_sidx = np.full(len(ids), -1, dtype=np.int64)
-        self.mag_sidx[self.mag_stations] = np.arange(len(present))
-        self.has_mags = self.mag_row.size > 0
+        self.mag_warnings = []
+        self._drop_mag_stations([], "")
+        wild = [int(j) for j in self.mag_stations
+                if np.any(np.abs(self.mag_obs[self.station[self.mag_row] == j]) > MAG_LIMIT)]
+        if wild:
+            self._drop_mag_stations(wild, f"values beyond +-{MAG_LIMIT:g} are not magnitudes "
+                                    "(a flux or counts column?)")
         self.mag_kind = 0 if kind == "apparent" else 1
         user = p0m_w if isinstance(p0m_w, dict) else (
             {} if p0m_w is None else {sid: p0m_w for sid in ids})
@@ -385,6 +393,31 @@ class AblationModel(RayModel):
                                       "number")
             p0[j] = float(val)
         self.p0m_w = p0
+
+    def _setup_parameters(self):
+        """Core parameter names (``ln_tau`` only with magnitudes), the photometry weights and
+        the kernel arrays."""
+        ids = self.station_ids
+        self._setup_energy(self._magnitude_noise)
+        names = ("xi", "eta", "x", "y", "z") + _PHYS + (("ln_tau",) if self.has_mags else ())
+        self._core_names = names + tuple(f"dt_{ids[j]}" for j in self.free)
+        self._core_units = (("rad", "rad", "m", "m", "m") + _PHYS_UNITS
+                            + (("log(1)",) if self.has_mags else ()) + ("s",) * self.free.size)
+        self._pack()
+
+    def _drop_mag_stations(self, stations, why: str):
+        """Ignore the magnitudes of ``stations`` (indices), with a warning."""
+        for j in stations:
+            self.mag_warnings.append(f"station {self.station_ids[j]!r}: magnitudes ignored, "
+                                     f"{why}")
+        keep = ~np.isin(self.station[self.mag_row], np.asarray(stations))
+        self.mag_row = np.ascontiguousarray(self.mag_row[keep])
+        self.mag_obs = np.ascontiguousarray(self.mag_obs[keep])
+        present = sorted(set(self.station[self.mag_row].tolist()))
+        self.mag_stations = np.array(present, dtype=np.int64)
+        self.mag_sidx = np.full(len(self.station_ids), -1, dtype=np.int64)
+        self.mag_sidx[self.mag_stations] = np.arange(len(present))
+        self.has_mags = self.mag_row.size > 0
 
     def _setup_energy(self, kind):
         """The photometric-energy likelihood (``magnitude_noise="energy"``): trapezoid weights
@@ -407,6 +440,13 @@ class AblationModel(RayModel):
             w[:-1] += 0.5 * dt
             w[1:] += 0.5 * dt
             self.mag_w[k] = w
+
+    def decel_floor_b(self) -> float:
+        """``B`` [m^2/kg] of the MPF solution's deceleration at the anchor (at least 1e-3 v
+        per s), ``a / (rho_a v^2)``: the start of the fit."""
+        v = self.v_mpf
+        rho_a = float(self.atmosphere.density(self.height_m))
+        return max(self.decel_mpf, 1e-3 * v) / (rho_a * v * v)
 
     def energy_ratios(self, mres) -> np.ndarray:
         """``ln(E_obs / E_mod)`` per station with magnitudes from the magnitude residuals
@@ -697,7 +737,7 @@ class AblationModel(RayModel):
     def warnings(self):
         out = geometry_warnings(self.point)
         out += list(self.point.optimizer.get("warnings", []) or [])
-        return out
+        return out + list(self.mag_warnings)
 
     def observed_data(self) -> dict:
         out = super().observed_data()

@@ -1,17 +1,18 @@
 """The starting point of the ablation likelihood (:mod:`.ablation`): a weighted least-squares
-fit of the angles and magnitudes from the MPF trajectory, then the prior-only directions of the
-physical parameters placed by the priors.
+fit of the angles and photometry from the MPF trajectory, then the prior-only directions of
+the physical parameters placed by the priors.
 
 The fit runs in the coordinates the data determine: the core parameters with ``ln B`` (``B =
-Gamma A rho^(-2/3) m^(-1/3)``, the drag per unit air density and v^2), ``ln_sigma`` and
+Gamma A rho^(-2/3) m^(-1/3)``, the drag per unit air density and v^2), ``ln_sigma_mid`` and
 ``ln(tau m)`` (with magnitudes) in place of ``ln_m, ln_rho, ln_gamma_a, ln_tau``; weights are
-the per-station RMS residuals (angles) and the nominal magnitude noise, recomputed once; weak
-pseudo-observations keep ``ln B`` and ``ln_sigma`` finite where the track does not resolve the
-deceleration. Starts: ``B`` from the MPF deceleration at the anchor (and 1/e^2, e^2 times it),
-each with an early onset and a larger ablation coefficient and with an onset just below the
-begin point and a smaller one; the best fit is kept. Then ``(ln_m, ln_rho, ln_gamma_a,
-ln_tau)`` is the point nearest the priors' centres (in prior widths) that gives the fitted
-``B`` and ``tau m``, with ``rho`` and ``m`` kept inside their prior ranges.
+the per-station RMS residuals (angles) and the photometric model errors, recomputed once; weak
+pseudo-observations keep ``ln B`` and ``ln_sigma_mid`` finite where the track does not resolve
+the deceleration, and the onset prior (as a pseudo-observation) keeps ``h_onset`` near its
+centre. Starts: ``B`` from the MPF deceleration at the anchor with an early onset and a smaller
+ablation coefficient and with a late onset and a larger one, ``B / e^2`` with the first and
+``B e^2`` with the second; the best fit is kept. Then ``(ln_m, ln_rho, ln_gamma_a, ln_tau)``
+is the point nearest the priors' centres (in prior widths) that gives the fitted ``B`` and
+``tau m``, with ``rho`` and ``m`` kept inside their prior ranges.
 """
 
 from __future__ import annotations
@@ -23,7 +24,7 @@ from scipy.optimize import least_squares
 
 from bayesmeteor.inference.likelihoods import ablation as A
 
-__all__ = ["start_point", "physical_from_identified"]
+__all__ = ["start_point", "physical_from_identified", "inconsistent_mag_stations"]
 
 _LN_SIGMA_STARTS = (math.log(2e-8), math.log(1e-7))
 _LN_RHO_C, _SIG_LN_RHO = math.log(900.0), 1.1
@@ -124,20 +125,16 @@ def _fit(model, u0, w_ang, w_mag, ln_b0):
 
 def start_point(model) -> np.ndarray:
     """The core starting vector of ``model`` (module docstring)."""
-    atm = model.atmosphere
-    v = model.v_mpf
-    rho_a = float(atm.density(model.height_m))
-    ln_b_mpf = math.log(max(model.decel_mpf, 0.01 * v / 10.0) / (rho_a * v * v))
-    dts = model.dt_fixed[model.free]
+    ln_b_mpf = math.log(model.decel_floor_b())
     has = model.has_mags
     sigm = model.sigma_mag0
     best = None
-    starts = [(b, s, h) for b in (ln_b_mpf, ln_b_mpf - 2.0, ln_b_mpf + 2.0)
-              for s, h in zip(_LN_SIGMA_STARTS, (model.onset_m + model.onset_sd_m,
-                                                 model.onset_m - 0.5 * model.onset_sd_m))]
+    early = (_LN_SIGMA_STARTS[0], model.onset_m + model.onset_sd_m)
+    late = (_LN_SIGMA_STARTS[1], model.onset_m - 0.5 * model.onset_sd_m)
+    starts = [(ln_b_mpf, *early), (ln_b_mpf, *late), (ln_b_mpf - 2.0, *early),
+              (ln_b_mpf + 2.0, *late)]
     for ln_b0, ln_sig0, h_on in starts:
-        u = np.concatenate([[0.0, 0.0, 0.0, 0.0, 0.0, v, ln_b0, ln_sig0, h_on],
-                            [0.0] * int(has), dts])
+        u = _initial_u(model, ln_b0, ln_sig0, h_on)
         if has:
             # the luminosity scale that centres the magnitude residuals
             _, mres = model.all_residuals(_theta(model, u))
@@ -178,6 +175,30 @@ def start_point(model) -> np.ndarray:
     if has:
         core[11] = tau
     return core
+
+
+def inconsistent_mag_stations(model, max_ln_ratio: float = math.log(100.0)) -> list[int]:
+    """Stations whose summed light (observed over model, :meth:`.AblationModel.energy_ratios`)
+    at the first start point deviates from the median of the stations by more than
+    ``max_ln_ratio`` (5 mag): with three or more stations the outliers, with two both (which
+    one is wrong cannot be told). Different photometric systems, saturation or a mislabelled
+    column do that; a single body's light curve does not."""
+    if model.mag_stations.size < 2:
+        return []
+    u = _initial_u(model, math.log(model.decel_floor_b()), _LN_SIGMA_STARTS[0], model.onset_m)
+    _, mres = model.all_residuals(_theta(model, u))
+    if not np.all(np.isfinite(mres)):
+        return []
+    e = model.energy_ratios(mres)
+    if e.size == 2:
+        return list(model.mag_stations) if abs(e[0] - e[1]) > max_ln_ratio else []
+    dev = np.abs(e - np.median(e))
+    return [int(j) for j, d in zip(model.mag_stations, dev) if d > max_ln_ratio]
+
+
+def _initial_u(model, ln_b0, ln_sig0, h_on):
+    return np.concatenate([[0.0, 0.0, 0.0, 0.0, 0.0, model.v_mpf, ln_b0, ln_sig0, h_on],
+                           [0.0] * int(model.has_mags), model.dt_fixed[model.free]])
 
 
 def _station_weights(model, res):
