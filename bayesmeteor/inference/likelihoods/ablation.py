@@ -32,7 +32,10 @@ and fitted frame by frame it pins the ablation onset and the mass history at the
 (exact simulated magnitudes moved ``v_inf`` by up to 7 m/s in tests). ``"white"`` fits every
 magnitude with a noise scale per station (``sigma_<station>`` style parameters
 ``sigma_mag_<station>``). Without magnitudes the model runs on the angles alone (``ln_tau`` is
-then not a parameter and the mass enters only through ``B``).
+then not a parameter and the mass enters only through ``B``). A station's photometry is
+ignored, with a warning, when its values leave +-:data:`MAG_LIMIT` mag or when its summed light
+disagrees with the other stations' by more than 5 mag at the start
+(:func:`.ablation_start.inconsistent_mag_stations`).
 
 Parameters (``param_names``)
 ----------------------------
