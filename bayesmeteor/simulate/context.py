@@ -68,6 +68,11 @@ class SimulationOptions:
         The first station's clock is off too (every camera's error drawn U(-max, max) of the
         system's ``max_clock_offset_s``); the truth's ``time_offsets_s`` then put each station
         on the true clock and none need be 0. Default False (the first station is right).
+    ablation_model : callable or None
+        Replaces :func:`bayesmeteor.models.ablation.simulate_ablation` (same signature
+        ``(params, atmosphere, settings=...) -> AblationResult``; picklable for workers), e.g.
+        a :class:`bayesmeteor.models.ablation_variants.AblationVariant` (another luminous
+        efficiency, the constant-sigma law, a fragmenting body) for robustness studies.
     """
 
     noise: bool = True
@@ -90,6 +95,7 @@ class SimulationOptions:
     gravity: bool = True
     truth_detail: bool = False
     reference_clock_error: bool = False
+    ablation_model: object = None
 
     def __post_init__(self):
         if self.directions not in ("radec", "azalt"):
@@ -104,6 +110,9 @@ class SimulationOptions:
             raise ValidationError("min_points must be >= 3 and min_stations >= 2")
         if self.max_attempts < 1 or self.stall_attempts < 1:
             raise ValidationError("max_attempts and stall_attempts must be >= 1")
+        if self.ablation_model is not None and not callable(self.ablation_model):
+            raise ValidationError("ablation_model must be None or a callable "
+                                  "(params, atmosphere, settings=...) -> AblationResult")
 
 
 @dataclass
