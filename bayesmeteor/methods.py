@@ -57,6 +57,8 @@ take no event."""
 
 BAYES_PREFIX = "bayes-"
 _SOLVE_BAYES = "bayesmeteor.inference.sample:solve_bayes"
+_PREATMOSPHERE = "bayesmeteor.results.preatmosphere.apply:apply_option"
+_POSTERIOR_SUMMARY = "bayesmeteor.inference.sample:posterior_summary"
 
 
 def _key(name) -> str:
@@ -140,12 +142,26 @@ def get_model_class(name: str) -> type:
     return cls
 
 
-def solve(event, method: str = "los", seed=None, **options):
+def solve(event, method: str = "los", seed=None, *, preatmosphere="off", **options):
     """Solve ``event`` (:class:`bayesmeteor.Event`) with ``method`` and return a
     :class:`bayesmeteor.results.solution.Solution`.
 
     ``seed`` seeds the random generator of stochastic methods (``numpy.random.default_rng``;
     ignored by the deterministic ones); ``options`` are listed in :mod:`bayesmeteor.solvers`
     (and in each method's own documentation). :func:`available_methods` lists the names.
+
+    ``preatmosphere``: the calibrated correction for the deceleration before the first
+    detected point (:mod:`bayesmeteor.results.preatmosphere`): ``"off"`` (default: the
+    classical methods as published, v_init at the first point), ``"auto"`` (the shipped table,
+    system chosen from the event), a table path, or a dict ``table=, system=,
+    meteoroid_class=, use_magnitude=``. It adds the predicted ``v_inf - v_init`` to v_init,
+    recomputes the orbit and widens the uncertainties; ``extra["preatmosphere"]`` keeps the
+    uncorrected values. For ``bayes-*`` methods every posterior draw is corrected.
     """
-    return get_solver(method)(event, seed=seed, **options)
+    sol = get_solver(method)(event, seed=seed, **options)
+    if preatmosphere is None or preatmosphere is False or (
+            isinstance(preatmosphere, str) and preatmosphere.strip().lower() == "off"):
+        return sol
+    summarize = (_resolve(_POSTERIOR_SUMMARY) if _key(method).startswith(BAYES_PREFIX)
+                 else None)
+    return _resolve(_PREATMOSPHERE)(sol, event, preatmosphere, seed=seed, summarize=summarize)

@@ -139,6 +139,7 @@ def _solution_block(sol, event) -> list[str]:
     if o is not None:
         lines.append(f"V_inf   = {o.v_inf_m_s / 1e3:9.4f} km/s   V_h = {o.vh_m_s / 1e3:.4f} km/s"
                      " (heliocentric)")
+    lines += _preatmosphere_lines(sol)
     loc = local_radiant(sol, event)
     lines.append("")
     lines.append(f"Zenith angle  = {loc['zenith_angle_deg']:8.4f} deg (geodetic vertical at "
@@ -154,6 +155,22 @@ def _solution_block(sol, event) -> list[str]:
     lines += [""] + _offsets_block(sol)
     lines += [""] + _optimizer_block(sol)
     return lines
+
+
+def _preatmosphere_lines(sol) -> list[str]:
+    """The pre-atmosphere correction applied (or that none was)."""
+    pre = (sol.extra or {}).get("preatmosphere") if isinstance(sol.extra, dict) else None
+    if not pre:
+        return ["Pre-atmosphere correction: off (v_init is the speed at the first detected "
+                "point, V_g misses the deceleration above it; preatmosphere='auto' corrects)"]
+    vg0 = pre.get("vg_uncorrected_km_s")
+    return [f"Pre-atmosphere correction: v_init {pre['dv_m_s'] / 1e3:+.4f} +/- "
+            f"{pre['sigma_m_s'] / 1e3:.4f} km/s (atmosphere "
+            f"{pre['atmosphere']['mean_m_s'] / 1e3:+.4f}, method "
+            f"{pre['shortfall']['bias_m_s'] / 1e3:+.4f}; table {pre.get('table_version')}, "
+            f"system {pre['system']}, class {pre['meteoroid_class']}, {pre['variant']})",
+            f"  uncorrected: v_init = {pre['v_init_uncorrected_km_s']:.4f} km/s"
+            + (f", V_g = {vg0:.4f} km/s" if vg0 is not None else "")]
 
 
 def _points_block(sol) -> list[str]:

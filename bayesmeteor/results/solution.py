@@ -321,6 +321,9 @@ class Solution:
             "options": _jsonable(self.options),
             "stations": {s.id: _jsonable(s.summary_dict()) for s in self.stations},
         }
+        pre = self.extra.get("preatmosphere") if isinstance(self.extra, dict) else None
+        out["preatmosphere"] = None if pre is None else _jsonable(
+            {k: v for k, v in pre.items() if k not in ("uncorrected", "correction")})
         if points:
             for s in self.stations:
                 out["stations"][s.id]["points"] = s.points_dict()
