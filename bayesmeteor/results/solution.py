@@ -347,6 +347,9 @@ class Solution:
         }
         if "auto" in self.extra:
             out["auto"] = _jsonable(self.extra["auto"])
+        pre = self.extra.get("preatmosphere") if isinstance(self.extra, dict) else None
+        out["preatmosphere"] = None if pre is None else _jsonable(
+            {k: v for k, v in pre.items() if k not in ("uncorrected", "correction")})
         if points:
             for s in self.stations:
                 out["stations"][s.id]["points"] = s.points_dict()
