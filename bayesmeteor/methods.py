@@ -49,17 +49,21 @@ MODELS: dict[str, str | type] = {
     "mpf-linear": "bayesmeteor.inference.likelihoods.kinematic:MPFLinearModel",
     "mpf-exp": "bayesmeteor.inference.likelihoods.kinematic:MPFExpModel",
     "flexible": "bayesmeteor.inference.likelihoods.flexible:FlexibleModel",
+    "ablation": "bayesmeteor.inference.likelihoods.ablation:AblationModel",
     "toy-gaussian": "bayesmeteor.inference.likelihoods.base:GaussianToyModel",
 }
 """Likelihood models: name -> Model subclass."""
 
-EVENT_MODELS: list[str] = ["ip", "los", "mpf-const", "mpf-linear", "mpf-exp", "flexible"]
+EVENT_MODELS: list[str] = ["ip", "los", "mpf-const", "mpf-linear", "mpf-exp", "flexible",
+                           "ablation"]
 """The models of meteor events (a ``"bayes-<model>"`` solver each); the others (toy models)
 take no event."""
 
 BAYES_PREFIX = "bayes-"
 _SOLVE_BAYES = "bayesmeteor.inference.sample:solve_bayes"
 _CHECK = "bayesmeteor.results.plausibility:check_solution"
+_PREATMOSPHERE = "bayesmeteor.results.preatmosphere.apply:apply_option"
+_POSTERIOR_SUMMARY = "bayesmeteor.inference.sample:posterior_summary"
 
 
 def _key(name) -> str:
@@ -143,7 +147,7 @@ def get_model_class(name: str) -> type:
     return cls
 
 
-def solve(event, method: str = "los", seed=None, **options):
+def solve(event, method: str = "los", seed=None, *, preatmosphere="off", **options):
     """Solve ``event`` (:class:`bayesmeteor.Event`) with ``method`` and return a
     :class:`bayesmeteor.results.solution.Solution`.
 
@@ -152,8 +156,22 @@ def solve(event, method: str = "los", seed=None, **options):
     (and in each method's own documentation). :func:`available_methods` lists the names.
     The answer's implausibilities (:func:`bayesmeteor.results.plausibility.check_solution`)
     are added to ``Solution.warnings``.
+
+    ``preatmosphere``: the calibrated correction for the deceleration before the first
+    detected point (:mod:`bayesmeteor.results.preatmosphere`): ``"off"`` (default: the
+    classical methods as published, v_init at the first point), ``"auto"`` (the shipped table,
+    system chosen from the event), a table path, or a dict ``table=, system=,
+    meteoroid_class=, use_magnitude=``. It adds the predicted ``v_inf - v_init`` to v_init,
+    recomputes the orbit and widens the uncertainties; ``extra["preatmosphere"]`` keeps the
+    uncorrected values. For ``bayes-*`` methods every posterior draw is corrected.
     """
     sol = get_solver(method)(event, seed=seed, **options)
+    if not (preatmosphere is None or preatmosphere is False or (
+            isinstance(preatmosphere, str) and preatmosphere.strip().lower() == "off")):
+        summarize = (_resolve(_POSTERIOR_SUMMARY) if _key(method).startswith(BAYES_PREFIX)
+                     else None)
+        sol = _resolve(_PREATMOSPHERE)(sol, event, preatmosphere, seed=seed,
+                                       summarize=summarize)
     warnings = getattr(sol, "warnings", None)
     if isinstance(warnings, list):
         for w in _resolve(_CHECK)(sol, event):
