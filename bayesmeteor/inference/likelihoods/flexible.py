@@ -207,9 +207,9 @@ class FlexibleModel(MPFModel):
             return
         if np.all(np.isfinite(res.x)) and 2.0 * res.cost < float(f0 @ f0) \
                 and self._inside(res.x):
+            # the residuals are smooth through lag = 0 (a negative lag is an acceleration),
+            # so the Laplace differences need no room inside the support
             self._core0 = res.x
-            # a start exactly on lag = 0 leaves no room for the Laplace differences
-            self._core0[6] = max(self._core0[6], 1e-6 * self.lag_max)
 
     def _inside(self, core) -> bool:
         pri = self.core_priors()
