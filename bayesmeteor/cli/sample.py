@@ -11,6 +11,7 @@ import time
 from pathlib import Path
 
 from bayesmeteor.cli.common import add_reading_options, parse_options, read_event_args
+from bayesmeteor.errors import ValidationError
 from bayesmeteor.methods import available_models
 
 __all__ = ["add_parser", "cmd_sample"]
@@ -25,8 +26,16 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
                     "sample size asked for) and write the ArviZ DataTree (posterior "
                     "with ra_g, dec_g, vg, v_init, ra_app, dec_app, a, e, i, q, omega, node).")
     p.add_argument("event", nargs="+", metavar="EVENT")
-    p.add_argument("--model", default="mpf-linear", choices=available_models(events_only=True),
-                   help="likelihood model (default mpf-linear)")
+    p.add_argument("--model", default="mpf-linear",
+                   choices=available_models(events_only=True) + ["auto"],
+                   help="likelihood model (default mpf-linear); auto: sample the candidate "
+                        "kinematic models, compare them by PSIS-LOO, write the selected "
+                        "model's posterior with the comparison and the model average")
+    p.add_argument("--candidates", default=None, metavar="M1,M2,...",
+                   help="models compared by --model auto (default mpf-const,mpf-linear,"
+                        "mpf-exp,flexible; add ablation, ~10x slower)")
+    p.add_argument("--weights", choices=["stacking", "bb-pseudo-bma", "pseudo-bma"],
+                   default=None, help="model weights of --model auto (default stacking)")
     p.add_argument("--out", required=True, metavar="POST.nc", help="output netCDF file")
     p.add_argument("--corner", metavar="PNG", help="write a corner plot")
     p.add_argument("--summary", action="store_true", help="print the posterior summary")
@@ -79,6 +88,13 @@ def _options(args) -> dict:
         opts["noise_scales"] = "fixed"
     if args.no_gravity:
         opts["gravity"] = False
+    if args.model == "auto":
+        if args.candidates:
+            opts["auto_models"] = [m.strip() for m in args.candidates.split(",") if m.strip()]
+        if args.weights:
+            opts["auto_method"] = args.weights
+    elif args.candidates or args.weights:
+        raise ValidationError("--candidates and --weights belong to --model auto")
     opts.update(parse_options(args.option, "-O"))
     return opts
 
@@ -95,6 +111,10 @@ def cmd_sample(args) -> int:
     out.parent.mkdir(parents=True, exist_ok=True)
     to_netcdf(dt, out)
     print(f"  wrote {out} ({wall:.1f} s)", file=sys.stderr)
+    if dt.attrs.get("model_selection") and not args.summary:   # --summary prints it too
+        from bayesmeteor.inference.compare import format_comparison
+
+        print(format_comparison(json.loads(dt.attrs["model_selection"])))
     if args.summary:
         print(bayes.summary_text(dt))
     if args.json:

@@ -1,9 +1,9 @@
 """Model comparison of an event's posteriors by PSIS-LOO, and the model-averaged radiant and V_g.
 
 :func:`compare_models` samples the posterior of every model asked for (``bayesmeteor.sample``;
-by default :data:`DEFAULT_MODELS`: ``mpf-const``, ``mpf-linear``, ``mpf-exp``, ``flexible``, and
-every other registered event model with a two-component pointwise log-likelihood, e.g. the
-ablation model once it has the hook), then :func:`compare_datatrees` compares them:
+by default :data:`DEFAULT_MODELS`: ``mpf-const``, ``mpf-linear``, ``mpf-exp``, ``flexible``;
+the ``ablation`` model, ~10x slower, only when asked for; :func:`comparable_models` lists every
+registered model that can enter), then :func:`compare_datatrees` compares them:
 
 1. PSIS-LOO (``arviz.loo``) of each model on the ``astrometry`` variable of its DataTree's
    ``log_likelihood`` group: the log density of each measured point's line of sight (both
@@ -44,6 +44,7 @@ from __future__ import annotations
 
 import json
 import math
+import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -54,11 +55,12 @@ from bayesmeteor.inference.likelihoods.base import LOS_2D, POINTWISE_VAR
 from bayesmeteor.methods import EVENT_MODELS, get_model_class
 
 __all__ = ["compare_models", "compare_datatrees", "ModelComparison", "loo_of",
+           "format_comparison",
            "model_average", "comparable_models", "selection_datatree", "DEFAULT_MODELS",
            "AVERAGED", "WEIGHT_METHODS"]
 
 DEFAULT_MODELS = ("mpf-const", "mpf-linear", "mpf-exp", "flexible")
-"""The kinematic models compared by default (with :func:`comparable_models`' others)."""
+"""The kinematic models compared by default (``ablation``, slow, only when asked for)."""
 AVERAGED = ("ra_g", "dec_g", "vg", "v_init")
 """The derived quantities of the model average."""
 WEIGHT_METHODS = ("stacking", "bb-pseudo-bma", "pseudo-bma")
@@ -121,27 +123,33 @@ class ModelComparison:
 
     def format(self) -> str:
         """The comparison as a plain-text table, the model average and the warnings."""
-        head = (f"{'model':>12s} {'elpd_loo':>10s} {'se':>7s} {'elpd_diff':>10s} {'dse':>7s} "
-                f"{'p_loo':>7s} {'weight':>7s} {'points':>6s} {'high k':>6s}")
-        lines = [f"model comparison (PSIS-LOO on {len(self.points)} points, {self.method} "
-                 "weights)", head]
-        for r in self.table:
-            lines.append(f"{r['model']:>12s} {r['elpd_loo']:10.2f} {r['se']:7.2f} "
-                         f"{r['elpd_diff']:10.2f} {r['dse']:7.2f} {r['p_loo']:7.2f} "
-                         f"{r['weight']:7.3f} {r['n_points']:6d} {r['n_high_k']:6d}")
-        lines.append(f"selected: {self.best}")
-        s = self.average.get("summary", {})
-        if s:
-            parts = []
-            for name, unit in (("ra_g", "deg"), ("dec_g", "deg"), ("vg", "km/s"),
-                               ("v_init", "km/s")):
-                e = s.get(name)
-                if e and math.isfinite(e.get("median", math.nan)):
-                    parts.append(f"{name} {e['median']:.4f} +- {e['sd']:.4f} {unit}")
-            lines.append("model average: " + ", ".join(parts))
-        for w in self.warnings:
-            lines.append(f"WARNING: {w}")
-        return "\n".join(lines)
+        return format_comparison(self.to_dict())
+
+
+def format_comparison(d: dict) -> str:
+    """Plain text of a comparison's :meth:`ModelComparison.to_dict` (also the JSON of a
+    DataTree's ``model_selection`` attribute): the table, the selected model, the model
+    average and the warnings."""
+    head = (f"{'model':>12s} {'elpd_loo':>10s} {'se':>7s} {'elpd_diff':>10s} {'dse':>7s} "
+            f"{'p_loo':>7s} {'weight':>7s} {'points':>6s} {'high k':>6s}")
+    lines = [f"model comparison (PSIS-LOO on {d.get('n_points', '?')} points, "
+             f"{d.get('method', '?')} weights)", head]
+    for r in d.get("table", []):
+        lines.append(f"{r['model']:>12s} {r['elpd_loo']:10.2f} {r['se']:7.2f} "
+                     f"{r['elpd_diff']:10.2f} {r['dse']:7.2f} {r['p_loo']:7.2f} "
+                     f"{r['weight']:7.3f} {r['n_points']:6d} {r['n_high_k']:6d}")
+    lines.append(f"selected: {d.get('best', '?')}")
+    s = d.get("average", {}).get("summary", {})
+    parts = []
+    for name, unit in (("ra_g", "deg"), ("dec_g", "deg"), ("vg", "km/s"), ("v_init", "km/s")):
+        e = s.get(name)
+        if e and e.get("median") is not None and math.isfinite(e["median"]):
+            parts.append(f"{name} {e['median']:.4f} +- {e['sd']:.4f} {unit}")
+    if parts:
+        lines.append("model average: " + ", ".join(parts))
+    for w in d.get("warnings", []):
+        lines.append(f"WARNING: {w}")
+    return "\n".join(lines)
 
 
 def _reff(dt, n_samples: int) -> float:
@@ -172,7 +180,10 @@ def loo_of(dt, points=None, var_name: str = POINTWISE_VAR):
         ds = ds.sel(point=list(points))
     n = int(ds.sizes["chain"] * ds.sizes["draw"])
     tree = xr.DataTree.from_dict({"log_likelihood": ds})
-    return az.loo(tree, pointwise=True, var_name=var_name, reff=_reff(dt, n))
+    with warnings.catch_warnings():
+        # arviz's Pareto-k warning: compare_datatrees reports the points per model itself
+        warnings.filterwarnings("ignore", message=".*Pareto distribution.*")
+        return az.loo(tree, pointwise=True, var_name=var_name, reff=_reff(dt, n))
 
 
 def _flat(dt, name) -> np.ndarray:
@@ -301,7 +312,7 @@ def _route(names, options):
 def compare_models(event, models=None, seed=None, *, method: str = "stacking",
                    model_options: dict | None = None, n_average: int | None = None,
                    **options) -> ModelComparison:
-    """Sample ``event`` under every model of ``models`` (default :func:`comparable_models`)
+    """Sample ``event`` under every model of ``models`` (default :data:`DEFAULT_MODELS`)
     and compare them (:func:`compare_datatrees`; module docstring).
 
     ``seed`` (int, SeedSequence or None) seeds everything: one child per model (in the order
@@ -312,7 +323,7 @@ def compare_models(event, models=None, seed=None, *, method: str = "stacking",
     ``flexible``) is computed once."""
     from bayesmeteor.inference.sample import _split, sample
 
-    names = list(models) if models is not None else comparable_models()
+    names = list(models) if models is not None else list(DEFAULT_MODELS)
     names = [str(n).strip().lower() for n in names]
     if len(set(names)) != len(names):
         raise ValidationError(f"models {names}: each model once")

@@ -135,8 +135,9 @@ def sample(event, model: str = "mpf-linear", seed=None, *, priors=None, point=No
     issued as :class:`PosteriorWarning` and stored in the root attribute ``warnings`` (JSON
     list).
 
-    ``model="auto"``: the posteriors of the comparable kinematic models (``auto_models``,
-    default :func:`~bayesmeteor.inference.compare.comparable_models`), compared by PSIS-LOO
+    ``model="auto"``: the posteriors of the candidate kinematic models (``auto_models``,
+    default :data:`~bayesmeteor.inference.compare.DEFAULT_MODELS`: ``mpf-const``,
+    ``mpf-linear``, ``mpf-exp``, ``flexible``; add ``"ablation"`` to it), compared by PSIS-LOO
     (:func:`~bayesmeteor.inference.compare.compare_models`, weights ``auto_method``, default
     ``"stacking"``); returns the DataTree of the model with the largest weight with the
     comparison in its attributes (``model_selection``, ``selected_model``, ``model_weights``)
@@ -300,6 +301,10 @@ def summary_text(dt) -> str:
              format_summary(summary(dt))]
     for w in json.loads(dt.attrs.get("warnings", "[]") or "[]"):
         lines.append(f"WARNING: {w}")
+    if dt.attrs.get("model_selection"):      # sample(model="auto")
+        from bayesmeteor.inference.compare import format_comparison
+
+        lines.append(format_comparison(json.loads(dt.attrs["model_selection"])))
     return "\n".join(lines)
 
 

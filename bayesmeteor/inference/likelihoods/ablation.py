@@ -101,6 +101,8 @@ import numpy as np
 
 from bayesmeteor.errors import ValidationError
 from bayesmeteor.inference.likelihoods import ablation_kernel as K
+from bayesmeteor.inference.likelihoods.ablation_pointwise import ablation_pointwise_packed_many
+from bayesmeteor.inference.likelihoods.base import LOS_2D, POINTWISE_VAR
 from bayesmeteor.inference.likelihoods.derived import geometry_warnings, orbit_quantities
 from bayesmeteor.inference.likelihoods.geometric import (
     RadiantPrior,
@@ -741,6 +743,24 @@ class AblationModel(RayModel):
         out = geometry_warnings(self.point)
         out += list(self.point.optimizer.get("warnings", []) or [])
         return out + list(self.mag_warnings)
+
+    # -- pointwise log-likelihood (model comparison: angles comparable with the mpf models)
+    pointwise_data = LOS_2D
+    pointwise_dims = {"photometry": "mag_point"}
+
+    def log_likelihood_pointwise(self, thetas) -> dict[str, np.ndarray]:
+        """``astrometry`` (n, rays) and, with magnitudes, ``photometry`` (n, terms) of the rows
+        of ``thetas`` (:mod:`.ablation_pointwise`)."""
+        th = np.ascontiguousarray(np.atleast_2d(thetas), dtype=np.float64)
+        ast, pho = ablation_pointwise_packed_many(th, *self._packed)
+        return {POINTWISE_VAR: ast} | ({"photometry": pho} if pho.shape[1] else {})
+
+    def pointwise_coords(self) -> dict:
+        out = super().pointwise_coords()
+        if self.has_mags:
+            out["mag_point"] = np.array(["energy"]) if self.mag_mode == 1 else out["point"][
+                self.mag_row]
+        return out
 
     def observed_data(self) -> dict:
         out = super().observed_data()

@@ -25,7 +25,8 @@ A model that can be compared by PSIS-LOO implements
   angular components of a line of sight; a model that also fits magnitudes returns them as a
   second variable). The astrometric term is the variable :data:`POINTWISE_VAR`
   (``"astrometry"``); over the points its values must sum to ``log_likelihood(theta)`` (plus
-  the other variables, if any). Compiled and batched (it runs on every posterior draw).
+  the other variables, if any; a variable of other points, e.g. magnitudes, names its dim in
+  ``pointwise_dims``). Compiled and batched (it runs on every posterior draw).
 * ``pointwise_coords() -> {"point": labels, ...}``: one label per point, the same for every
   model of the same event: ``"<station id>:<frame index>"`` (the frame's index in the
   station's arrays), so that models with different outlier masks are compared on the points
@@ -161,8 +162,13 @@ class Model(ABC):
 
     def pointwise_coords(self) -> dict:
         """Coordinates of the points of :meth:`log_likelihood_pointwise`: ``{"point": labels
-        (n_points,), other name: (n_points,)}``."""
+        (n_points,), other name: (n_points,) along "point" or (dim, values)}``, plus the
+        labels of every other point dim of :attr:`pointwise_dims`."""
         return {}
+
+    #: ``{variable: point dim}`` of the variables of :meth:`log_likelihood_pointwise` whose
+    #: points are not the lines of sight (default dim ``"point"``).
+    pointwise_dims: dict = {}
 
     def observed_data(self) -> dict:
         """Arrays for the DataTree's ``observed_data`` group: ``{name: array}``,

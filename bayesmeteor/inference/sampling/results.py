@@ -18,7 +18,9 @@ Layout of :func:`build_datatree`
   :data:`POINTWISE_MAX_DRAWS` draws, :func:`pointwise_slice`), one variable per data term
   (``astrometry``: both components of a point's line of sight together), dims ``(chain, draw,
   point)`` with the ``point`` labels ``"<station>:<frame index>"`` (and ``point_station``,
-  ``point_frame``); attribute ``pointwise_data`` (what the values are the density of:
+  ``point_frame``; a variable of other data, e.g. the ablation model's ``photometry``, has its
+  own point dim, the model's ``pointwise_dims``); attribute ``pointwise_data`` (what the
+  astrometric values are the density of:
   :mod:`bayesmeteor.inference.likelihoods.base`). ``arviz.loo`` reads it. Memory: 8 bytes per
   draw and point (20000 draws x 40 points: 6.4 MB).
 * ``observed_data`` / ``constant_data``: the model's hooks.
@@ -195,6 +197,7 @@ def _pointwise_dataset(result, sl, model) -> xr.Dataset | None:
     if not values:
         return None
     coords = dict(model.pointwise_coords() or {})
+    dims = dict(getattr(model, "pointwise_dims", None) or {})
     steps = np.arange(result.chain.shape[1])[sl]
     data = {}
     for name, arr in values.items():
@@ -202,11 +205,19 @@ def _pointwise_dataset(result, sl, model) -> xr.Dataset | None:
         if arr.ndim != 2 or arr.shape[0] != n_ens * n_w * n_t:
             raise ValidationError(f"log_likelihood_pointwise()[{name!r}] has shape {arr.shape};"
                                   f" expected ({n_ens * n_w * n_t}, n_points)")
-        data[name] = (("chain", "draw", "point"), arr.reshape(n_ens * n_w, n_t, -1))
+        data[name] = (("chain", "draw", dims.get(name, "point")),
+                      arr.reshape(n_ens * n_w, n_t, -1))
+    # index coordinates of the point dims; the others (station, frame) along "point" unless
+    # given as (dim, values)
+    used = {v[0][2] for v in data.values()}
     pc = {}
-    if "point" in coords:
-        pc["point"] = np.asarray(coords.pop("point"))
-    pc |= {k: ("point", np.asarray(v)) for k, v in coords.items()}
+    for k, v in coords.items():
+        if k in used:
+            pc[k] = np.asarray(v)
+        elif isinstance(v, tuple):
+            pc[k] = (v[0], np.asarray(v[1]))
+        else:
+            pc[k] = ("point", np.asarray(v))
     ds = xr.Dataset(data, coords=_chain_coords(n_ens, n_w, steps) | pc)
     ds.attrs.update(_group_attrs() | {"pointwise_data": str(getattr(model, "pointwise_data",
                                                                      ""))})
