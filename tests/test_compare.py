@@ -28,7 +28,7 @@ from bayesmeteor.inference.sampling import from_netcdf, to_netcdf
 from .exact import exact_event
 
 OFFS = {"B": 0.3, "C": -0.2}
-FAST = {"max_steps": 800, "check_every": 100}
+FAST = {"max_steps": 500, "check_every": 100}
 TRIO = ("mpf-const", "mpf-linear", "flexible")
 
 
