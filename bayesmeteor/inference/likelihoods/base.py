@@ -15,8 +15,9 @@ speed below escape, ...) it returns ``-inf`` and never raises. NaN is treated as
 Models are listed by name in :mod:`bayesmeteor.methods` (the one registry of methods and
 models), so the sampler and CLI never need to know them.
 
-Pointwise log-likelihood (the hook of model comparison, :mod:`bayesmeteor.inference.compare`)
--------------------------------------------------------------------------------------------
+Pointwise log-likelihood (the hook of model comparison)
+-------------------------------------------------------
+The hook of :mod:`bayesmeteor.inference.compare`.
 A model that can be compared by PSIS-LOO implements
 
 * ``log_likelihood_pointwise(thetas) -> {variable: array (n_draws, n_points)}``: the log
