@@ -19,8 +19,10 @@ are recorded, not tuned away: clock handling is being changed elsewhere.
 ``--profile los,mc``: cProfile of those methods on the first event set (cumulative top 25).
 
 Targets (issue 15), for a 3-station moderate event of ~30 points with clock offsets: a
-posterior of every kinematic model with ESS >= 1000 and R-hat <= 1.01 in <= 10 s (ablation
-<= 60 s); ``los`` <= 0.05 s; ``mc`` (100 runs) <= 2 s.
+posterior of every kinematic model (``mpf-const``, ``mpf-linear``, ``mpf-exp``, ``flexible``)
+with ESS >= 1000 and R-hat <= 1.01 in <= 10 s (ablation <= 60 s); ``los`` <= 0.05 s; ``mc``
+(100 runs) <= 2 s. ``--models auto`` times the model comparison (``sample(event, "auto")``:
+the four kinematic posteriors, PSIS-LOO, the average; its ESS/R-hat are the selected model's).
 
 Usage: python benchmarks/bench_speed.py [--quick] [--models mpf-linear] [--methods los,mc]
        [--sets moderate-GEM] [--profile los,mc] [--out benchmarks/results/bench_speed.json]
