@@ -46,6 +46,7 @@ of worker processes or the batch size), so results are identical serially and in
 
 from __future__ import annotations
 
+import atexit
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, replace
 
@@ -148,17 +149,31 @@ def _run_batch(fit: Fit, sigma: np.ndarray, seqs, indices, geometric: bool,
     return out
 
 
-_WORKER: dict = {}
-"""The nominal fit and sigmas of a worker process (set once by :func:`_init_worker`)."""
+_POOL: dict = {"workers": 0, "executor": None}
+"""The worker processes of ``mc_workers > 1``, kept between solves: starting them costs about
+as much as 100 runs, so a pool per solve would eat the gain of a second worker."""
 
 
-def _init_worker(fit: Fit, sigma: np.ndarray) -> None:
-    _WORKER["fit"], _WORKER["sigma"] = fit, sigma
+def _shared_pool(workers: int) -> ProcessPoolExecutor:
+    """The process pool of ``workers`` processes (started on first use, restarted if the
+    number changes or a worker died; shut down at exit)."""
+    ex = _POOL["executor"]
+    if ex is not None and (_POOL["workers"] != workers or getattr(ex, "_broken", False)):
+        ex.shutdown(wait=False, cancel_futures=True)
+        ex = None
+    if ex is None:
+        if _POOL["workers"] == 0:
+            atexit.register(_shutdown_pool)
+        ex = ProcessPoolExecutor(max_workers=workers)
+        _POOL["workers"], _POOL["executor"] = workers, ex
+    return ex
 
 
-def _worker_batch(seqs, indices, geometric: bool, nominal_cost: float) -> list[_Run]:
-    return _run_batch(_WORKER["fit"], _WORKER["sigma"], seqs, indices, geometric,
-                      nominal_cost)
+def _shutdown_pool() -> None:
+    ex = _POOL["executor"]
+    if ex is not None:
+        ex.shutdown(wait=False, cancel_futures=True)
+    _POOL["executor"] = None
 
 
 def circular_std_deg(x_deg) -> float:
@@ -299,34 +314,31 @@ def _generate_runs(fit: Fit, sigma: np.ndarray, seed, n_target: int, n_max: int,
     root = np.random.SeedSequence(seed)
     seqs = root.spawn(n_max)
     accepted, tried = [], 0
-    # The nominal fit goes to each worker once (initializer), not with every batch.
-    pool = (ProcessPoolExecutor(max_workers=workers, initializer=_init_worker,
-                                initargs=(fit, sigma)) if workers > 1 else None)
-    try:
-        start = 0
-        while start < n_max and len(accepted) < n_target:
-            need = n_target - len(accepted)
-            # Accepted fraction unknown: generate a round of at least the runs still needed.
-            stop = min(n_max, start + max(need, batch))
-            idx = np.arange(start, stop)
-            if pool is None:
-                runs = _run_batch(fit, sigma, [seqs[i] for i in idx], idx, geometric,
-                                  nominal_cost)
-            else:
-                chunks = [idx[k:k + batch] for k in range(0, idx.size, batch)]
-                futs = [pool.submit(_worker_batch, [seqs[i] for i in c], c, geometric,
-                                    nominal_cost) for c in chunks]
-                runs = [r for f in futs for r in f.result()]
-            for r in sorted(runs, key=lambda r: r.index):
-                if len(accepted) >= n_target:
-                    break
-                tried = r.index + 1
-                if r.ok and (geometric or r.cost <= nominal_cost):
-                    accepted.append(r)
-            start = stop
-    finally:
-        if pool is not None:
-            pool.shutdown()
+    # The fit (~20 kB) travels with each batch, so the pool can outlive this solve.
+    pool = _shared_pool(workers) if workers > 1 else None
+    start = 0
+    while start < n_max and len(accepted) < n_target:
+        need = n_target - len(accepted)
+        # Accepted fraction unknown: generate a round of at least the runs still needed.
+        stop = min(n_max, start + max(need, batch))
+        idx = np.arange(start, stop)
+        if pool is None:
+            runs = _run_batch(fit, sigma, [seqs[i] for i in idx], idx, geometric,
+                              nominal_cost)
+        else:
+            # At least one batch per worker, so that a round of few runs is still shared.
+            size = max(1, min(batch, -(-idx.size // workers)))
+            chunks = [idx[k:k + size] for k in range(0, idx.size, size)]
+            futs = [pool.submit(_run_batch, fit, sigma, [seqs[i] for i in c], c, geometric,
+                                nominal_cost) for c in chunks]
+            runs = [r for f in futs for r in f.result()]
+        for r in sorted(runs, key=lambda r: r.index):
+            if len(accepted) >= n_target:
+                break
+            tried = r.index + 1
+            if r.ok and (geometric or r.cost <= nominal_cost):
+                accepted.append(r)
+        start = stop
     # Runs tried = up to the one that completed the target (independent of batching).
     return accepted, tried if len(accepted) >= n_target else min(start, n_max)
 
