@@ -249,3 +249,15 @@ def test_ablation_pointwise_sums_to_its_loglike(camo_event, opts):
         k = pw["photometry"].shape[1]
         assert k == (1 if not opts else m.mag_row.size) == len(coords["mag_point"])
     assert m.pointwise_data == LOS_2D
+
+
+@pytest.mark.slow
+def test_flexible_beats_the_parametric_laws_on_a_simulated_camo_meteor(camo_event):
+    """A simulated CAMO Draconid (single-body ablation: the deceleration grows along the
+    track, which neither a constant speed nor a constant deceleration from an onset follows):
+    the flexible model predicts the lines of sight better than mpf-linear by > 2 dse."""
+    cmp = _quiet(compare_models, camo_event, TRIO, seed=1)
+    rows = {r["model"]: r for r in cmp.table}
+    assert cmp.best == "flexible"
+    assert rows["mpf-linear"]["elpd_diff"] < -2.0 * rows["mpf-linear"]["dse"]
+    assert rows["mpf-const"]["weight"] < 0.01
