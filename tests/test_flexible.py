@@ -103,17 +103,26 @@ def test_integrated_drop_of_the_spline_law_matches_quadrature():
     """SPLINE_CHEB_TOL (the spline's lag is only piecewise smooth): the integrated gravity
     drop stays within 1e-7 of its defining integral (a micrometre of a 10 m drop)."""
     from bayesmeteor.models.mpf import GRAVITY_INTEGRATED, drop_factors
+    from bayesmeteor.models.mpf_drop import (
+        _CH_CHEB,
+        _CH_MONO,
+        _CH_NODES,
+        _CHEB_DEGREES,
+        _drop_setup,
+    )
 
     gm = 3.986004418e14
     rng = np.random.default_rng(4)
     K = 5
     law = spline_model(K)
-    for _ in range(3):
+    for case in range(4):
         el = np.radians(rng.uniform(15.0, 80.0))
         P = np.array([0.0, 0.0, 6.371e6 + rng.uniform(80e3, 110e3)])
         R = np.array([np.cos(el), 0.0, np.sin(el)])
         v, dur = rng.uniform(15e3, 70e3), rng.uniform(0.5, 2.0)
         a = rng.uniform(0.0, 0.3 * v / dur, K)
+        if case == 3:   # a Winchcombe-like fireball: 8 s, 14 km/s, up to 4 km/s^2 at the end
+            v, dur, a = 14e3, 8.0, np.array([1.0, 3.0, 440.0, 3000.0, 3900.0])
         kin = np.concatenate([[v, -0.1 * dur, 1.1 * dur / (K - 1)], a])
         tau = np.linspace(-0.1 * dur, dur, 7)
         phys = np.concatenate([P, R, kin, np.zeros(3)])
@@ -130,6 +139,10 @@ def test_integrated_drop_of_the_spline_law_matches_quadrature():
             g = quad(lambda t, tk=tau[k]: (tk - t) * h(t), 0.0, tau[k], epsabs=0,
                      epsrel=1e-13, limit=200, points=pts)[0]
             assert G[k] == pytest.approx(gm * g, rel=1e-7)
+        # the Chebyshev form applies (not the 16-point quadrature per point, 14x the cost)
+        cf = _drop_setup(P, R, kin, law.model_id, tau[0], tau[-1], GRAVITY_INTEGRATED,
+                         _CH_NODES, _CH_CHEB, _CH_MONO, _CHEB_DEGREES)
+        assert cf.size > 0
 
 
 # --------------------------------------------------------------------------- the likelihood

@@ -55,7 +55,11 @@ def _cheb_tables(nmax):
     return nodes, cheb, mono
 
 
-_CHEB_DEGREES = np.array([8, 12, 16, 20], dtype=np.int64)
+_CHEB_DEGREES = np.array([8, 12, 16, 20, 32], dtype=np.int64)
+#: Degrees tried for the parametric laws (analytic lags: 20 is enough or nothing is); the
+#: ``spline`` law's piecewise-cubic lag converges algebraically and may need 32 (a long,
+#: strongly decelerating fireball: Winchcombe's 8 s), still far cheaper than the quadrature.
+_N_DEGREES_PARAMETRIC = 4
 _CH_NODES, _CH_CHEB, _CH_MONO = _cheb_tables(int(_CHEB_DEGREES.max()))
 #: Relative truncation bound of the drop's series (and of the correction's Chebyshev tail).
 DROP_TOL = 1e-15
@@ -139,7 +143,9 @@ def _drop_setup(P, R, kin, model_id, tau_lo, tau_hi, gmode, ch_nodes, ch_cheb, c
             k = abs(kin[2]) * H
             first = 0 if k < 1.0 else (1 if k < 2.0 else (2 if k < 3.5 else 3))
             first = min(first, degrees.shape[0] - 1)
-        for idx in range(first, degrees.shape[0]):
+        n_deg = degrees.shape[0] if model_id == ID_SPLINE else min(degrees.shape[0],
+                                                                   _N_DEGREES_PARAMETRIC)
+        for idx in range(first, n_deg):
             N = degrees[idx]
             for i in range(N + 1):
                 t = c + H * ch_nodes[N, i]
