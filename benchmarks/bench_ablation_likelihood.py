@@ -75,6 +75,7 @@ CASES = {
     "camo-DRA-frag": ("camo", "DRA", {"ablation_model": AblationVariant(
         split_mass_loss=0.3, split_fraction=0.7)}, {}),
     "moderate-GEM-angles": ("moderate", "GEM", {}, {"magnitudes": "none"}),
+    "allsky-PER": ("allsky", "PER", {}, {}),
 }
 
 
@@ -144,6 +145,49 @@ def cmd_eval(args) -> None:
         print(f"{r['event']:28s} {r['n_points']:6d} {r['n_magnitudes']:5d} {r['ndim']:4d} "
               f"{r['integration_steps']:5d} {r['us_per_eval']:8.1f} {r['us_kernel']:7.1f}")
     _save("eval", rows)
+
+
+# --------------------------------------------------------------------------- tolerance
+
+def cmd_tolerance(args) -> None:
+    """The sampler's integration tolerances against 100x tighter ones than the start fit's:
+    log-likelihood and derived V_g / v_inf differences over draws of the Laplace start."""
+    from bayesmeteor.inference.likelihoods import ablation_kernel as K
+    from bayesmeteor.inference.likelihoods.ablation import AblationModel
+    from bayesmeteor.models.single_body import LINE_ATOL
+
+    rows = []
+    for case, idx in (("camo-DRA", 0), ("moderate-GEM", 0), ("moderate-GEM", 1),
+                      ("allsky-PER", 0)):
+        ev = simulate_case(case, idx, seed=1)
+        m = AblationModel(ev)
+        x = m.initial_point()
+        X = np.random.default_rng(0).multivariate_normal(x, m.initial_covariance(), args.draws)
+        ref = m._pack_with(LINE_ATOL * 0.01)
+        ll_ref = np.array([K.ablation_loglike_packed(np.ascontiguousarray(t), *ref) for t in X])
+        ll = np.array([m._loglike(np.ascontiguousarray(t)) for t in X])
+        ok = np.isfinite(ll_ref) & np.isfinite(ll)
+        taus = np.empty(m.t.size)
+        steps = int(K._solve(np.ascontiguousarray(x), *m._packed, taus)[2])
+        steps_ref = int(K._solve(np.ascontiguousarray(x), *ref, taus)[2])
+        d_samp = m.derived(X[ok])
+        packed = m._packed
+        m._packed = ref
+        d_ref = m.derived(X[ok])
+        m._packed = packed
+        dvg = 1e3 * np.nanmax(np.abs(d_samp["vg"] - d_ref["vg"]))
+        dvi = 1e3 * np.nanmax(np.abs(d_samp["v_inf"] - d_ref["v_inf"]))
+        rows.append({"event": ev.name, "atol_m": float(m.sampling_atol()[0]),
+                     "steps": steps, "steps_ref": steps_ref,
+                     "dll_max": float(np.max(np.abs(ll[ok] - ll_ref[ok]))),
+                     "dvg_max_m_s": float(dvg), "dvinf_max_m_s": float(dvi),
+                     "n_draws": int(ok.sum())})
+    print(f"{'event':28s} {'atol m':>8s} {'steps':>5s} {'ref':>4s} {'|dll|max':>9s} "
+          f"{'dVg m/s':>8s} {'dvinf':>7s}")
+    for r in rows:
+        print(f"{r['event']:28s} {r['atol_m']:8.1e} {r['steps']:5d} {r['steps_ref']:4d} "
+              f"{r['dll_max']:9.2e} {r['dvg_max_m_s']:8.3f} {r['dvinf_max_m_s']:7.3f}")
+    _save("tolerance", rows)
 
 
 # --------------------------------------------------------------------------- posterior
@@ -337,6 +381,8 @@ def main(argv=None) -> None:
     e = sub.add_parser("eval")
     e.add_argument("--repeat", type=int, default=5)
     e.add_argument("--calls", type=int, default=2000)
+    t = sub.add_parser("tolerance")
+    t.add_argument("--draws", type=int, default=200)
     p = sub.add_parser("posterior")
     p.add_argument("--seed", type=int, default=1)
     c = sub.add_parser("coverage")
@@ -347,8 +393,8 @@ def main(argv=None) -> None:
     c.add_argument("--redo", action="store_true")
     sub.add_parser("report")
     args = ap.parse_args(argv)
-    {"eval": cmd_eval, "posterior": cmd_posterior, "coverage": cmd_coverage,
-     "report": cmd_report}[args.cmd](args)
+    {"eval": cmd_eval, "tolerance": cmd_tolerance, "posterior": cmd_posterior,
+     "coverage": cmd_coverage, "report": cmd_report}[args.cmd](args)
 
 
 if __name__ == "__main__":

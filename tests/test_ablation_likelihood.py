@@ -186,7 +186,7 @@ def test_contract_and_parameters(camo_model):
     m = camo_model
     check_model(m, m.default_priors())
     assert m.param_names[:12] == ("xi", "eta", "x", "y", "z", "v_mid", "ln_m", "ln_rho",
-                                  "ln_gamma_a", "ln_sigma_mid", "h_onset", "ln_tau")
+                                  "ln_gamma_a", "ln_sigma_ref", "h_onset", "ln_tau")
     assert m.param_names[-2:] == ("sigma_tavis", "sigma_elgin")
     assert m.has_mags and m.mag_mode == 1
     x = m.initial_point()
@@ -216,11 +216,14 @@ def test_derived_quantities(camo_model, camo_event):
     assert d["dv_before_first_point"][0] == pytest.approx(
         tr["v_init_two_body_km_s"] - tr["v_init_km_s"], abs=0.02)
     # V_g from energy conservation from h_top (180 km, where v_inf is defined)
-    # sigma = sigma_mid (1 + (rho_on / rho_mid)^2) >= sigma_mid
+    # sigma = sigma_ref (1 + (rho_on / rho_ref)^2) >= sigma_ref, the reference on or near the
+    # track (where the Laplace variance of ln_sigma_ref is smallest)
     atm = m.atmosphere
-    rho_mid, rho_on = atm.density(m.height_m), atm.density(x[10])
-    assert d["sigma"][0] == pytest.approx(math.exp(x[9]) * 1e6 * (1 + (rho_on / rho_mid) ** 2),
+    rho_ref, rho_on = atm.density(m.h_sigma_ref), atm.density(x[10])
+    assert d["sigma"][0] == pytest.approx(math.exp(x[9]) * 1e6 * (1 + (rho_on / rho_ref) ** 2),
                                           rel=1e-3)
+    assert m.point.end["height_m"] - 10e3 <= m.h_sigma_ref <= m.h_begin + 10e3
+    assert m.metadata()["sigma_reference_height_m"] == m.h_sigma_ref
     assert d["rho"][0] == pytest.approx(math.exp(x[7]))
 
 
@@ -339,9 +342,68 @@ def test_kernel_residuals_are_the_loglike(camo_model):
                  - 0.5 * M * np.log(2 * np.pi))
     fine = K.ablation_loglike_packed(np.ascontiguousarray(x), *m._packed_fine)
     assert fine == pytest.approx(ll_ang + ll_e, rel=1e-10)
-    # the sampler's likelihood integrates with 100x looser tolerances: a tiny difference
+    # the sampler's likelihood integrates with looser tolerances: a tiny difference
     assert abs(m.log_likelihood(x) - fine) < 0.05
     assert K.N_PHYS == 11
+
+
+def test_sampling_tolerances_follow_the_noise(camo_model):
+    """The sampler's length tolerance is 1e-3 of the smallest station noise in metres (at least
+    1e-4 m), 0.1 m/s above the first point; over draws of the Laplace start its log-likelihood
+    stays within 0.01 of a 1e4 times tighter integration, and so do the derived speeds (m/s)."""
+    m = camo_model
+    a = m.sampling_atol()
+    rng_m = np.linalg.norm(m.data.itrs - m._anchor_itrs, axis=1)
+    assert a[0] == pytest.approx(max(1e-4, 1e-3 * float(np.min(m.sigma_nominal * rng_m))))
+    assert a[4] == 0.1 and a[3] >= a[0]
+    X = np.random.default_rng(3).multivariate_normal(m.initial_point(), m.initial_covariance(),
+                                                     40)
+    ref = m._pack_with(sb.LINE_ATOL * 0.01)
+    ll = np.array([m.log_likelihood(t) for t in X])
+    ll_ref = np.array([K.ablation_loglike_packed(np.ascontiguousarray(t), *ref) for t in X])
+    ok = np.isfinite(ll_ref)
+    assert ok.sum() >= 30 and np.array_equal(np.isfinite(ll), ok)
+    assert np.max(np.abs(ll[ok] - ll_ref[ok])) < 0.01
+    d = m.derived(X[ok])
+    packed, m._packed = m._packed, ref
+    try:
+        d_ref = m.derived(X[ok])
+    finally:
+        m._packed = packed
+    assert np.max(np.abs(d["vg"] - d_ref["vg"])) < 1e-3          # km/s
+    assert np.max(np.abs(d["v_inf"] - d_ref["v_inf"])) < 1e-3
+
+
+def test_derived_of_repeated_rows(camo_model):
+    """A chain repeats rejected positions: derived() computes each distinct row once and gives
+    every row the values it would get alone (the orbit epoch is fixed, so a draw's values do
+    not depend on the batch)."""
+    m = camo_model
+    x = m.initial_point()
+    X = np.random.default_rng(5).multivariate_normal(x, m.initial_covariance(), 3)
+    rows = X[[0, 1, 1, 2, 0, 0]]
+    d = m.derived(rows)
+    for k, r in enumerate(rows):
+        one = m.derived(r[None, :])
+        for name in ("vg", "ra_g", "v_inf", "m0", "sigma"):
+            assert d[name][k] == pytest.approx(one[name][0], rel=1e-12, abs=1e-12), name
+    assert m.derived_per_draw
+
+
+def test_initial_walkers_screen_far_starts():
+    """init_max_drop: no walker starts more than max_drop below the mean's log-probability
+    (a narrow, curved posterior's Gaussian start), while by default any finite one is kept."""
+    from bayesmeteor.inference.sampling import initial_walkers
+
+    def lp(x):                      # a banana: the Gaussian start puts walkers off the ridge
+        return -0.5 * x[0] ** 2 - 0.5 * ((x[1] - x[0] ** 2) / 0.3) ** 2
+
+    cov = np.diag([1.0, 1.0])
+    rng = np.random.default_rng
+    free = initial_walkers(lp, np.zeros(2), cov, 64, rng(1))
+    assert min(lp(w) for w in free) < -20.0
+    screened = initial_walkers(lp, np.zeros(2), cov, 64, rng(1), max_drop=8.0)
+    assert min(lp(w) for w in screened) >= -8.0
 
 
 # --------------------------------------------------------------------------- the variants

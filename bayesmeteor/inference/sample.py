@@ -148,6 +148,8 @@ def sample(event, model: str = "mpf-linear", seed=None, *, priors=None, point=No
     sampler.setdefault("check_every", 100)
     sampler.setdefault("n_ensembles", DEFAULT_ENSEMBLES)
     sampler.setdefault("initial_cov", m.initial_covariance(pri))
+    if getattr(m, "init_max_drop", None) is not None:   # the model's start screening
+        sampler.setdefault("init_max_drop", m.init_max_drop)
     pre = m.warnings()
     attrs = {"point_method": cls.point_method_name(), "event": getattr(event, "name", "")}
     dt = sample_model(m, pri, seed=ss, attrs=attrs, **build, **sampler)

@@ -268,7 +268,8 @@ def _line_pass(y0, direction, q, h0, dh, coeffs, h_top, tau_stop, h_first, atol,
                max_steps, v_min, table, row0):
     """Integrate from model time 0 in ``direction`` (-1 backward, +1 forward) until the model
     time passes ``tau_stop`` and, backward, the height is above ``h_top`` (beyond ``tau_stop``
-    with the tolerances times :data:`FAR_FACTOR`); accepted steps go
+    with the tolerances ``atol[3:6]`` when given, else ``atol`` times :data:`FAR_FACTOR`);
+    accepted steps go
     to ``table`` rows ``row0, row0 + 1, ...``. Returns (rows used, status: 0 ok, 1 step budget,
     2 non-finite or unphysical state: speed below ``v_min``)."""
     L, v, w = y0[0], y0[1], y0[2]
@@ -279,10 +280,15 @@ def _line_pass(y0, direction, q, h0, dh, coeffs, h_top, tau_stop, h_first, atol,
     n = 0
     for _ in range(max_steps):
         st = _line_step(L, v, w, f0, f1, f2, h, q, h0, dh, coeffs)
-        far = FAR_FACTOR if direction < 0 and t <= tau_stop else 1.0
-        e0 = _err1(h, L, st[0], f0, st[3], st[6], st[9], st[12], st[15], far * atol[0], rtol)
-        e1 = _err1(h, v, st[1], f1, st[4], st[7], st[10], st[13], st[16], far * atol[1], rtol)
-        e2 = _err1(h, w, st[2], f2, st[5], st[8], st[11], st[14], st[17], far * atol[2], rtol)
+        a0, a1, a2 = atol[0], atol[1], atol[2]
+        if direction < 0 and t <= tau_stop:
+            if atol.shape[0] >= 6:
+                a0, a1, a2 = atol[3], atol[4], atol[5]
+            else:
+                a0, a1, a2 = FAR_FACTOR * a0, FAR_FACTOR * a1, FAR_FACTOR * a2
+        e0 = _err1(h, L, st[0], f0, st[3], st[6], st[9], st[12], st[15], a0, rtol)
+        e1 = _err1(h, v, st[1], f1, st[4], st[7], st[10], st[13], st[16], a1, rtol)
+        e2 = _err1(h, w, st[2], f2, st[5], st[8], st[11], st[14], st[17], a2, rtol)
         err = math.sqrt((e0 * e0 + e1 * e1 + e2 * e2) / 3.0)
         if not (err <= 1.0):
             h = _next_h(h, err, True) if err == err and err < np.inf else 0.2 * h
@@ -314,6 +320,9 @@ def integrate_line(y0, q, h0, dh, coeffs, h_top, tau_lo, tau_hi, h_first, atol, 
                    max_steps, v_min):
     """The line equations from the state ``y0 = (0, v_P, 0)`` at model time 0, backward until
     the height ``h_top`` [m] (and ``tau_lo``) and forward until ``tau_hi`` [s].
+
+    ``atol``: absolute tolerances of ``(L, v, ln mu)`` (3,), optionally followed by those of
+    the backward pass beyond ``tau_lo`` (6,; default :data:`FAR_FACTOR` times the first three).
 
     Returns ``(table, n, status, tau_top, y_top)``: the accepted steps sorted by time (rows
     ``t_start, h, dense coefficients``; evaluate with :func:`eval_line`), their number, 0 if

@@ -117,6 +117,7 @@ from bayesmeteor.inference.priors import (
     Uniform,
     tangent_basis,
 )
+from bayesmeteor.models.atmosphere import table_log_density
 from bayesmeteor.models.single_body import LINE_ATOL
 
 __all__ = ["AblationModel", "H_TOP_M", "DEFAULT_P0M_W", "ABLATION_DERIVED_UNITS",
@@ -131,13 +132,17 @@ _V_MIN_ODE = 1000.0
 MAG_LIMIT = 30.0
 """Magnitudes beyond +-MAG_LIMIT make a station's photometry be ignored (with a warning)."""
 SAMPLING_ATOL_FACTOR = 100.0
-"""Factor on the integration tolerances of the sampled likelihood (see ``AblationModel._pack``)."""
+"""Factor on LINE_ATOL: the smallest tolerances of the sampled likelihood
+(:meth:`AblationModel.sampling_atol`)."""
+NOISE_ATOL_FRACTION = 1e-3
+"""Length tolerance of the sampled likelihood's integration relative to the smallest station
+noise in metres (:meth:`AblationModel.sampling_atol`)."""
 _LN_TAU0, _SIG_LN_TAU = math.log(0.007), 1.0
 _LN_GA0, _SIG_LN_GA = math.log(1.21), 0.35
 _RHO_RANGE = (100.0, 8000.0)
 _M_RANGE = (1e-10, 1e4)
 _SIGMA_RANGE = (1e-9, 1e-6)
-_PHYS = ("v_mid", "ln_m", "ln_rho", "ln_gamma_a", "ln_sigma_mid", "h_onset")
+_PHYS = ("v_mid", "ln_m", "ln_rho", "ln_gamma_a", "ln_sigma_ref", "h_onset")
 _PHYS_UNITS = ("m/s", "log(kg)", "log(kg/m^3)", "log(1)", "log(s^2/m^2)", "m")
 _H_ONSET_RANGE = (60.0e3, 200.0e3)
 
@@ -232,6 +237,7 @@ class AblationModel(RayModel):
     residual_dim = 2
     _method = "mpf-linear"
     derived_units = ABLATION_DERIVED_UNITS
+    derived_per_draw = True
     OPTIONS = RayModel.OPTIONS | {"atmosphere": "msis", "h_top_m": H_TOP_M,
                                   "magnitudes": "apparent", "p0m_w": None,
                                   "magnitude_noise": "energy", "energy_sigma": 0.3,
@@ -306,11 +312,16 @@ class AblationModel(RayModel):
         from bayesmeteor.observations import frames
 
         eo = event.earth
-        lat, lon, h_a = frames.itrs_to_geodetic(eo.gcrs_to_itrs(Xa, self.t_a))
+        self._anchor_itrs = np.asarray(eo.gcrs_to_itrs(Xa, self.t_a), float)
+        lat, lon, h_a = frames.itrs_to_geodetic(self._anchor_itrs)
         self.height_m = float(h_a)
         when = event.reference_utc + TimeDelta(self.t_a, format="sec")
         self.atmosphere = event_atmosphere(atmosphere, when, float(lat), float(lon))
         self.centre, self.n_curv = height_sphere(event, Xa, self.t_a)
+        # reference density of the sampled ablation coefficient: the anchor's until the start
+        # is known (:meth:`_choose_sigma_reference`)
+        self.h_sigma_ref = self.height_m
+        self.ln_rho_ref = self._ln_rho(self.height_m)
         self.h_top = float(h_top_m)
         if v_bounds is not None:
             lo, hi = (float(v) for v in v_bounds)
@@ -332,6 +343,7 @@ class AblationModel(RayModel):
         jb = ids.index(sol.begin["station"])
         self.begin_station = jb
         self.t_raw_begin = float(self.t_raw[self.station == jb][0])
+        self.t_begin_point = self.t_raw_begin + float(dt_all[jb])
         self.gfactor = gf
         self._sig_fixed = np.full(len(ids), 1e-4)
         from bayesmeteor.inference.likelihoods.ablation_start import (
@@ -361,6 +373,7 @@ class AblationModel(RayModel):
             else -1
         self.sigma_mag_mle = self._mag_rms(self._core0)
         self._pack()
+        self._choose_sigma_reference(float(sol.end["height_m"]))
 
     # -- setup helpers
     def _setup_magnitudes(self, event, rays, kind, p0m_w):
@@ -444,6 +457,16 @@ class AblationModel(RayModel):
             w[1:] += 0.5 * dt
             self.mag_w[k] = w
 
+    def _ln_rho(self, h) -> float:
+        a = self.atmosphere
+        return float(table_log_density(float(h), a.h0, a.dh, a.coeffs))
+
+    def _choose_sigma_reference(self, h_end: float) -> None:
+        """:func:`.ablation_start.choose_sigma_reference`."""
+        from bayesmeteor.inference.likelihoods.ablation_start import choose_sigma_reference
+
+        choose_sigma_reference(self, h_end)
+
     def decel_floor_b(self) -> float:
         """``B`` [m^2/kg] of the MPF solution's deceleration at the anchor (at least 1e-3 v
         per s), ``a / (rho_a v^2)``: the start of the fit."""
@@ -463,28 +486,28 @@ class AblationModel(RayModel):
                               / np.sum(w * 10 ** (-0.4 * (mo - mres[k]))))
         return out
 
-    def _energy_information(self, core, steps) -> np.ndarray:
-        """Fisher information of the energy likelihood (central differences of the station
-        log-ratios ``e_j``, covariance ``s_E^2 11^T + s_c^2 I``)."""
-        nc = core.size
-        J = np.empty((self.mag_stations.size, nc))
-        for i in range(nc):
-            dp = np.zeros(nc)
-            dp[i] = steps[i]
-            J[:, i] = (self.energy_ratios(self.all_residuals(core + dp)[1])
-                       - self.energy_ratios(self.all_residuals(core - dp)[1])) / (2.0 * steps[i])
-        m = self.mag_stations.size
-        C = self.energy_sigma ** 2 * np.ones((m, m)) + self.energy_station_sigma ** 2 * np.eye(m)
-        return np.nan_to_num(J.T @ np.linalg.solve(C, J))
-
     def _pack(self):
-        """The kernel arrays: ``_packed`` for the sampler's likelihood (tolerances
-        ``SAMPLING_ATOL_FACTOR`` times :data:`~bayesmeteor.models.single_body.LINE_ATOL`, i.e.
-        1e-4 m: the log-likelihood moves by < 0.01 between step choices) and ``_packed_fine``
-        (LINE_ATOL) for the start fit, the Fisher information and the derived quantities,
-        whose finite differences need the smoother integration."""
+        """The kernel arrays: ``_packed`` for the sampler's likelihood and the derived
+        quantities (:meth:`sampling_atol`) and ``_packed_fine``
+        (:data:`~bayesmeteor.models.single_body.LINE_ATOL`) for the start fit and the Fisher
+        information, whose finite differences need the smoother integration."""
         self._packed_fine = self._pack_with(LINE_ATOL)
-        self._packed = self._pack_with(LINE_ATOL * SAMPLING_ATOL_FACTOR)
+        self._packed = self._pack_with(self.sampling_atol())
+
+    def sampling_atol(self) -> np.ndarray:
+        """Absolute tolerances (6,) of the sampler's integration: ``(L, v, ln mu)`` [m, m/s, 1]
+        on the observed span, ``a (1, 1, 1e-3)`` with ``a`` the larger of
+        ``SAMPLING_ATOL_FACTOR`` times LINE_ATOL (1e-4 m) and :data:`NOISE_ATOL_FRACTION` of
+        the smallest station noise in metres at the anchor's range (the nominal noise, else
+        the start's RMS residual); above the first point (where only the state at ``h_top``
+        is used) ``(max(a, 0.1 m), 0.1 m/s, 1e-4)``. The integration error then moves the
+        log-likelihood by ~1e-3 (``benchmarks/bench_ablation_likelihood.py tolerance``)."""
+        a = float(LINE_ATOL[0] * SAMPLING_ATOL_FACTOR)
+        sig = getattr(self, "sigma_nominal", None)
+        if sig is not None:
+            rng = np.linalg.norm(np.asarray(self.data.itrs, float) - self._anchor_itrs, axis=1)
+            a = max(a, NOISE_ATOL_FRACTION * float(np.min(np.asarray(sig) * rng)))
+        return np.array([a, a, 1e-3 * a, max(a, 0.1), 0.1, 1e-4])
 
     def _pack_with(self, atol):
         d = self.data
@@ -493,7 +516,8 @@ class AblationModel(RayModel):
             t_a=self.t_a, era0=d.era0, rate=d.rate, gm=d.gm, gfactor=self.gfactor, nu=self.nu,
             lss=2.0 * self._log_scale_sum, h_top=self.h_top, v_max=self.v_hi,
             n_curv=self.n_curv, atm=self.atmosphere, h_first=0.02, rtol=self.rtol,
-            v_min=_V_MIN_ODE, v_lo=self.v_lo, frame=self.frame, centre=self.centre,
+            v_min=_V_MIN_ODE, v_lo=self.v_lo, ln_rho_ref=self.ln_rho_ref, frame=self.frame,
+            centre=self.centre,
             atol=atol, dt_fixed=self.dt_fixed, sig_fixed=self._sig_fixed,
             sigm_fixed=sigm, ln_p0m=np.log(self.p0m_w), c2i=d.c2i, pom=d.pom, itrs=d.itrs,
             t_raw=d.t_raw, scale=self.scale, u=d.u, e1=d.e1, e2=d.e2, mag_obs=self.mag_obs,
@@ -584,46 +608,19 @@ class AblationModel(RayModel):
         return np.full(self.mag_stations.size, self.sigma_mag0)
 
     def fisher_information(self, theta=None) -> np.ndarray:
-        """Gauss-Newton information of the angles and magnitudes (central differences of
-        :meth:`all_residuals`) plus ``2 d n_j / sigma_j^2`` for every noise scale."""
-        theta = self.initial_point() if theta is None else np.asarray(theta, float)
-        nc = len(self._core_names)
-        core = theta[:nc]
-        steps = self.core_steps()
-        r0, m0 = self.all_residuals(core)
-        J = np.empty((r0.size, nc))
-        Jm = np.empty((m0.size, nc))
-        for i in range(nc):
-            dp = np.zeros(nc)
-            dp[i] = steps[i]
-            rp, mp_ = self.all_residuals(core + dp)
-            rm, mm = self.all_residuals(core - dp)
-            J[:, i] = (rp - rm).ravel() / (2.0 * steps[i])
-            Jm[:, i] = (mp_ - mm) / (2.0 * steps[i])
-        J = np.nan_to_num(J)
-        Jm = np.nan_to_num(Jm)
-        sig = self.sigmas(theta)
-        w = np.repeat(1.0 / (sig[self.station] * self.scale) ** 2, 2)
-        f = (self.nu + 2.0) / (self.nu + 4.0) if self.family == 1 else 1.0
-        F = np.zeros((self.ndim, self.ndim))
-        F[:nc, :nc] = f * (J.T * w) @ J
-        if self.has_mags:
-            sm = self.sigmas_mag(theta)
-            if self.mag_mode == 1:
-                F[:nc, :nc] += self._energy_information(core, steps)
-            else:
-                wm = 1.0 / sm[self.mag_sidx[self.station[self.mag_row]]] ** 2
-                fm = (self.nu + 1.0) / (self.nu + 3.0) if self.family == 1 else 1.0
-                F[:nc, :nc] += fm * (Jm.T * wm) @ Jm
-        if not self.fixed_noise:
-            for j in range(len(self.station_ids)):
-                F[nc + j, nc + j] = f * 4.0 * self.n_points[j] / sig[j] ** 2
-            if self._i_sigm >= 0:
-                sm = self.sigmas_mag(theta)
-                for i, j in enumerate(self.mag_stations):
-                    nj = int(np.sum(self.station[self.mag_row] == j))
-                    F[self._i_sigm + i, self._i_sigm + i] = 2.0 * nj / sm[i] ** 2
-        return F
+        """:func:`.ablation_start.fisher_information`."""
+        from bayesmeteor.inference.likelihoods.ablation_start import fisher_information
+
+        return fisher_information(self, theta)
+
+    @property
+    def init_max_drop(self) -> float:
+        """Initial walkers more than ``ndim / 2 + 6 sqrt(ndim / 2)`` (the Laplace start's
+        chi^2 / 2 at 6 sigma) below the start's log-posterior are redrawn (:func:`sample`
+        passes it to the sampler, ``init_max_drop``): the onset and ablation-coefficient
+        directions are curved, and a walker started far down their flank stays there for
+        thousands of steps."""
+        return 0.5 * self.ndim + 6.0 * math.sqrt(0.5 * self.ndim)
 
     def initial_covariance(self, priors: PriorSet | None = None) -> np.ndarray:
         F = self.fisher_information()
@@ -643,7 +640,7 @@ class AblationModel(RayModel):
                "v_mid": Uniform(V_MIN_DECELERATED_M_S, V_MAX_HELIO_M_S),
                "ln_m": Uniform(*np.log(_M_RANGE)), "ln_rho": Uniform(*np.log(_RHO_RANGE)),
                "ln_gamma_a": Normal(_LN_GA0, _SIG_LN_GA),
-               "ln_sigma_mid": Uniform(math.log(_SIGMA_RANGE[0]) - 25.0,
+               "ln_sigma_ref": Uniform(math.log(_SIGMA_RANGE[0]) - 25.0,
                                        math.log(_SIGMA_RANGE[1])),
                "h_onset": TruncatedNormal(self.onset_m, self.onset_sd_m, *_H_ONSET_RANGE)}
         if self.has_mags:
@@ -675,18 +672,29 @@ class AblationModel(RayModel):
         """Per-draw model states (:func:`~.ablation_kernel.ablation_draw_states`)."""
         th = np.ascontiguousarray(np.atleast_2d(np.asarray(theta_samples, float)))
         Xb, Rb, vb, vfree, tb, vtop, mu_top, sig, ok = K.ablation_draw_states(
-            th, *self._packed_fine, self.begin_station, self.t_raw_begin)
+            th, *self._packed, self.begin_station, self.t_raw_begin)
         return {"begin_gcrs_m": Xb, "radiant_begin": Rb, "v_begin": vb, "v_free_begin": vfree,
                 "t_begin": tb, "v_inf": vtop, "mass_ratio_top": mu_top, "sigma": sig,
                 "ok": ok.astype(bool)}
 
     def derived(self, theta_samples):
+        """The derived quantities of every draw (module docstring), each a function of its draw
+        only (``derived_per_draw``: the sampler computes them in pieces while it runs). A chain
+        repeats a walker's position at every rejected step (most steps): the states are
+        computed once per distinct row. The Earth's state for the orbit is taken at one epoch,
+        the point solution's begin time (the begin time moves with the begin station's clock
+        correction by milliseconds, the Earth by 30 m per ms), as the kinematic models do."""
         th = np.ascontiguousarray(np.atleast_2d(np.asarray(theta_samples, float)))
+        uniq, inv = np.unique(th, axis=0, return_inverse=True)
+        if uniq.shape[0] == th.shape[0]:
+            return self._derived_rows(th)
+        inv = np.asarray(inv).reshape(-1)
+        return {k: v[inv] for k, v in self._derived_rows(uniq).items()}
+
+    def _derived_rows(self, th):
         s = self.draw_states(th)
-        tb = s["t_begin"]
-        tmed = float(np.nanmedian(tb)) if np.isfinite(tb).any() else 0.0
         out = orbit_quantities(self.event.reference_utc, s["begin_gcrs_m"],
-                               s["radiant_begin"], s["v_free_begin"], tmed)
+                               s["radiant_begin"], s["v_free_begin"], self.t_begin_point)
         out["v_init"] = s["v_begin"] / 1e3
         out["v_inf"] = s["v_inf"] / 1e3
         out["m0"] = np.exp(th[:, 6]) * s["mass_ratio_top"]
@@ -758,6 +766,7 @@ class AblationModel(RayModel):
     def metadata(self):
         return super().metadata() | {
             "point_method": self._method, "t_anchor_s": self.t_a, "h_top_m": self.h_top,
+            "sigma_reference_height_m": self.h_sigma_ref,
             "atmosphere": self.atmosphere.source, "magnitudes": (
                 ("apparent" if self.mag_kind == 0 else "absolute") if self.has_mags
                 else "none"),

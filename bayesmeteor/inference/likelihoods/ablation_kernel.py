@@ -5,8 +5,9 @@ derived quantities need. Frame GCRS, SI units, angles in rad.
 ``theta`` layout (:data:`I_KIN` ...): ``xi, eta`` (radiant in the tangent plane of the frame's
 ``r0``), ``x, y, z`` (position at the anchor time ``t_a``: ``A + x e_east + y e_north + z r0``),
 ``v_mid`` (speed at ``t_a``, m/s), ``ln_m`` (mass at ``t_a``, ln kg), ``ln_rho`` (bulk density,
-ln kg/m^3), ``ln_gamma_a`` (drag-shape factor Gamma A, ln), ``ln_sigma_mid`` (effective
-ablation coefficient at ``P``, ``sigma / (1 + (rho_on / rho(P))^2)``, ln s^2/m^2),
+ln kg/m^3), ``ln_gamma_a`` (drag-shape factor Gamma A, ln), ``ln_sigma_ref`` (effective
+ablation coefficient at the reference air density ``rho_ref`` (packed),
+``sigma / (1 + (rho_on / rho_ref)^2)``, ln s^2/m^2),
 ``h_onset`` (height of the ablation onset, m; the kernel uses the air density there,
 ``rho_on``), ``ln_tau`` (luminous efficiency, ln; only with magnitudes), the free clock
 corrections (s), the angular noise scales (rad, one per station), the magnitude noise scales
@@ -52,6 +53,7 @@ from bayesmeteor.models.mpf_drop import (
     _drop_setup,
 )
 from bayesmeteor.models.single_body import (
+    FAR_FACTOR,
     NQ,
     ONSET_STEEPNESS,
     eval_line,
@@ -67,25 +69,30 @@ I_KIN, I_LN_M, I_LN_RHO, I_LN_GA, I_LN_SIGMA, I_H_ON = 5, 6, 7, 8, 9, 10
 LN_SIGMA_MIN, LN_SIGMA_MAX = math.log(1e-9), math.log(1e-6)
 N_PHYS = 11          # theta entries before ln_tau / the clock corrections
 _LN10 = math.log(10.0)
-_NF, _NI = 16, 15
+_NF, _NI = 17, 15
 
 
 def pack(*, t_a, era0, rate, gm, gfactor, nu, lss, h_top, v_max, n_curv, atm, h_first, rtol,
-         v_min, v_lo, frame, centre, atol, dt_fixed, sig_fixed, sigm_fixed, ln_p0m, c2i, pom, itrs,
-         t_raw, scale, u, e1, e2, mag_obs, n_stations, free, i_sig, i_sigm, family, i_tau,
-         mag_kind, gmode, max_steps, station, earth_fixed, mag_row, mag_sidx, mag_mode=0,
-         mag_w=None, energy_sigma=0.3, energy_station_sigma=0.2):
+         v_min, v_lo, ln_rho_ref, frame, centre, atol, dt_fixed, sig_fixed, sigm_fixed, ln_p0m,
+         c2i, pom, itrs, t_raw, scale, u, e1, e2, mag_obs, n_stations, free, i_sig, i_sigm,
+         family, i_tau, mag_kind, gmode, max_steps, station, earth_fixed, mag_row, mag_sidx,
+         mag_mode=0, mag_w=None, energy_sigma=0.3, energy_station_sigma=0.2):
     """The kernel arguments in two flat arrays ``(fl, it)`` (float64, int64); see
-    :func:`_unpack` for the layout."""
+    :func:`_unpack` for the layout. ``atol``: the integration's absolute tolerances, (3,) on
+    the observed span (above it :data:`~bayesmeteor.models.single_body.FAR_FACTOR` times
+    them) or (6,) with those above the first point."""
     n, M = int(np.size(t_raw)), int(n_stations)
     cb, sb = rotation_terms(np.ascontiguousarray(t_raw, dtype=float), float(rate))
     nm = int(np.size(mag_row))
     Mm = int(np.size(sigm_fixed))
     mag_w = np.zeros(nm) if mag_w is None else np.asarray(mag_w, float)
     coeffs = np.ascontiguousarray(atm.coeffs, dtype=float)
+    atol = np.asarray(atol, float)
+    if atol.size == 3:
+        atol = np.concatenate([atol, FAR_FACTOR * atol])
     fl = np.concatenate([
         [t_a, era0, rate, gm, gfactor, nu, lss, h_top, v_max, n_curv, atm.h0, atm.dh, h_first,
-         rtol, v_min, v_lo],
+         rtol, v_min, v_lo, ln_rho_ref],
         np.ravel(frame), centre, atol, dt_fixed, sig_fixed, sigm_fixed, ln_p0m, np.ravel(c2i),
         np.ravel(pom), np.ravel(itrs), t_raw, scale, cb, sb, np.ravel(u), np.ravel(e1),
         np.ravel(e2), mag_obs, np.ravel(coeffs), mag_w, [energy_sigma, energy_station_sigma]])
@@ -101,8 +108,8 @@ def _unpack(fl, it):
     o = _NF
     frame = fl[o:o + 12].reshape((4, 3))
     centre = fl[o + 12:o + 15]
-    atol = fl[o + 15:o + 18]
-    o += 18
+    atol = fl[o + 15:o + 21]
+    o += 21
     dt_fixed = fl[o:o + M]
     sig_fixed = fl[o + M:o + 2 * M]
     sigm_fixed = fl[o + 2 * M:o + 2 * M + Mm]
@@ -155,11 +162,13 @@ def _anchor(theta, frame):
 
 
 @njit(cache=True)
-def _solve(theta, fl, it, taus_out):
+def _solve(theta, fl, it, taus_out, jb=-1, t_raw_b=0.0):
     """Integrate the line for ``theta``: returns ``(status, table, n_rows, tau_top, y_top, q,
     P, R, dts)`` and the model times of every ray in ``taus_out``; status 0 ok, 1 step budget,
     2 unphysical state, 3 parameters out of the support (non-finite, speed at ``h_top``
-    outside [max(escape, v_lo), v_max])."""
+    outside [max(escape, v_lo), v_max]). With a station ``jb >= 0`` the integration covers
+    only ``h_top`` to the anchor and the raw time ``t_raw_b`` of that station (what the derived
+    quantities need)."""
     (frame, centre, atol, dt_fixed, _, _, _, _, _, _, t_raw, _, _, _, _, _, _, _, coeffs, free,
      station, _, _, _, _) = _unpack(fl, it)
     n, nf, i_tau, max_steps = it[0], it[2], it[6], it[12]
@@ -182,6 +191,9 @@ def _solve(theta, fl, it, taus_out):
         taus_out[k] = tau
         lo = min(lo, tau)
         hi = max(hi, tau)
+    if jb >= 0:
+        tb = t_raw_b + dts[jb] - t_a
+        lo, hi = min(tb, 0.0), max(tb, 0.0)
     v_mid = theta[I_KIN]
     if not (v_mid > v_min):
         return 3, empty, 0, np.nan, y_top, q, P, R, dts
@@ -201,10 +213,9 @@ def _solve(theta, fl, it, taus_out):
     q[0], q[1], q[2], q[3], q[4], q[5] = pc, pr, n_curv, pp, ppr, gm
     q[6] = math.exp(lnB)
     q[8] = table_log_density(theta[I_H_ON], h0, dh, coeffs)
-    # theta holds the effective coefficient at the anchor, sigma_eff(rho(P)) (what the track
-    # measures); sigma = sigma_eff (1 + (rho_on / rho_P)^k), inside its support
-    ln_rho_p = table_log_density(math.sqrt(pc) - n_curv, h0, dh, coeffs)
-    ln_sigma = theta[I_LN_SIGMA] + math.log1p(math.exp(ONSET_STEEPNESS * (q[8] - ln_rho_p)))
+    # theta holds the effective coefficient at the reference density, sigma_eff(rho_ref) (what
+    # the track measures); sigma = sigma_eff (1 + (rho_on / rho_ref)^k), inside its support
+    ln_sigma = theta[I_LN_SIGMA] + math.log1p(math.exp(ONSET_STEEPNESS * (q[8] - fl[16])))
     if not (LN_SIGMA_MIN <= ln_sigma <= LN_SIGMA_MAX):
         return 3, empty, 0, np.nan, y_top, q, P, R, dts
     q[7] = math.exp(ln_sigma)
@@ -444,7 +455,7 @@ def ablation_draw_states(thetas, fl, it, jb, t_raw_b):
     ys = np.empty(3)
     kin = np.empty(1)
     for i in range(nd):
-        st, table, nrow, _, y_top, q, P, R, dts = _solve(thetas[i], fl, it, taus)
+        st, table, nrow, _, y_top, q, P, R, dts = _solve(thetas[i], fl, it, taus, jb, t_raw_b)
         if st != 0:
             continue
         sig[i] = q[7]

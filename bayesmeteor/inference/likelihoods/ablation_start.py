@@ -3,10 +3,10 @@ fit of the angles and photometry from the MPF trajectory, then the prior-only di
 the physical parameters placed by the priors.
 
 The fit runs in the coordinates the data determine: the core parameters with ``ln B`` (``B =
-Gamma A rho^(-2/3) m^(-1/3)``, the drag per unit air density and v^2), ``ln_sigma_mid`` and
+Gamma A rho^(-2/3) m^(-1/3)``, the drag per unit air density and v^2), ``ln_sigma_ref`` and
 ``ln(tau m)`` (with magnitudes) in place of ``ln_m, ln_rho, ln_gamma_a, ln_tau``; weights are
 the per-station RMS residuals (angles) and the photometric model errors, recomputed once; weak
-pseudo-observations keep ``ln B`` and ``ln_sigma_mid`` finite where the track does not resolve
+pseudo-observations keep ``ln B`` and ``ln_sigma_ref`` finite where the track does not resolve
 the deceleration, and the onset prior (as a pseudo-observation) keeps ``h_onset`` near its
 centre. Starts: ``B`` from the MPF deceleration at the anchor with an early onset and a smaller
 ablation coefficient and with a late onset and a larger one, ``B / e^2`` with the first and
@@ -23,8 +23,11 @@ import numpy as np
 from scipy.optimize import least_squares
 
 from bayesmeteor.inference.likelihoods import ablation as A
+from bayesmeteor.inference.likelihoods import ablation_kernel as K
+from bayesmeteor.models.single_body import ONSET_STEEPNESS
 
-__all__ = ["start_point", "physical_from_identified", "inconsistent_mag_stations"]
+__all__ = ["start_point", "physical_from_identified", "inconsistent_mag_stations",
+           "choose_sigma_reference", "fisher_information", "energy_information"]
 
 _LN_SIGMA_STARTS = (math.log(2e-8), math.log(1e-7))
 _LN_RHO_C, _SIG_LN_RHO = math.log(900.0), 1.1
@@ -223,3 +226,100 @@ def _neg_loglike(model, res, mres):
             r = mres[model.station[model.mag_row] == j]
             total += 0.5 * r.size * math.log(max(float(np.mean(r ** 2)), 1e-8))
     return total
+
+
+def choose_sigma_reference(model, h_end: float) -> None:
+    """Put the sampled ablation coefficient ``ln_sigma_ref`` at the height where the track
+    fixes it best: the effective coefficient ``sigma / (1 + (rho_on / rho_ref)^2)`` at the
+    reference density whose Laplace variance (start point, Fisher information and priors) is
+    smallest, searched every 100 m from 10 km below the lower end of the track to 10 km
+    above its begin. There it is uncorrelated with ``h_onset`` to first order, and the
+    posterior is nearly Gaussian: on a CAMO Draconid the coefficient at the middle of the
+    track (the former parameter) lay on a curved ridge with the onset (correlation 0.8, tau
+    ~200 steps), 3 km lower it has correlation 0.0 and a quarter of the width. The start
+    vector is re-expressed at that reference (the same physical point)."""
+    i, j = K.I_LN_SIGMA, K.I_H_ON
+    try:
+        C = model.initial_covariance()
+    except np.linalg.LinAlgError:
+        return
+    if not np.all(np.isfinite(C[np.ix_([i, j], [i, j])])):
+        return
+    core = model._core0
+    k = ONSET_STEEPNESS
+    lr_on = model._ln_rho(core[j])
+    dlr = 0.5 * (model._ln_rho(core[j] + 1.0) - model._ln_rho(core[j] - 1.0))
+    lo = min(h_end, model.height_m) - 10e3
+    hi = max(model.h_begin, model.height_m) + 10e3
+    grid = np.arange(lo, hi + 1.0, 100.0)
+    lr = np.array([model._ln_rho(h) for h in grid])
+
+    def expit(z):
+        return 1.0 / (1.0 + np.exp(-z))
+
+    g = k * dlr * (expit(k * (lr_on - model.ln_rho_ref)) - expit(k * (lr_on - lr)))
+    var = C[i, i] + 2.0 * g * C[i, j] + g * g * C[j, j]
+    best = int(np.argmin(var))
+    new = float(lr[best])
+    core[i] += (math.log1p(math.exp(k * (lr_on - model.ln_rho_ref)))
+                - math.log1p(math.exp(k * (lr_on - new))))
+    model.ln_rho_ref, model.h_sigma_ref = new, float(grid[best])
+    model._pack()
+
+
+def energy_information(model, core, steps) -> np.ndarray:
+    """Fisher information of the energy likelihood (central differences of the station
+    log-ratios ``e_j``, covariance ``s_E^2 11^T + s_c^2 I``)."""
+    nc = core.size
+    J = np.empty((model.mag_stations.size, nc))
+    for i in range(nc):
+        dp = np.zeros(nc)
+        dp[i] = steps[i]
+        J[:, i] = (model.energy_ratios(model.all_residuals(core + dp)[1])
+                   - model.energy_ratios(model.all_residuals(core - dp)[1])) / (2.0 * steps[i])
+    m = model.mag_stations.size
+    C = model.energy_sigma ** 2 * np.ones((m, m)) + model.energy_station_sigma ** 2 * np.eye(m)
+    return np.nan_to_num(J.T @ np.linalg.solve(C, J))
+
+
+def fisher_information(model, theta=None) -> np.ndarray:
+    """Gauss-Newton information of the angles and magnitudes (central differences of
+    :meth:`all_residuals`) plus ``2 d n_j / sigma_j^2`` for every noise scale."""
+    theta = model.initial_point() if theta is None else np.asarray(theta, float)
+    nc = len(model._core_names)
+    core = theta[:nc]
+    steps = model.core_steps()
+    r0, m0 = model.all_residuals(core)
+    J = np.empty((r0.size, nc))
+    Jm = np.empty((m0.size, nc))
+    for i in range(nc):
+        dp = np.zeros(nc)
+        dp[i] = steps[i]
+        rp, mp_ = model.all_residuals(core + dp)
+        rm, mm = model.all_residuals(core - dp)
+        J[:, i] = (rp - rm).ravel() / (2.0 * steps[i])
+        Jm[:, i] = (mp_ - mm) / (2.0 * steps[i])
+    J = np.nan_to_num(J)
+    Jm = np.nan_to_num(Jm)
+    sig = model.sigmas(theta)
+    w = np.repeat(1.0 / (sig[model.station] * model.scale) ** 2, 2)
+    f = (model.nu + 2.0) / (model.nu + 4.0) if model.family == 1 else 1.0
+    F = np.zeros((model.ndim, model.ndim))
+    F[:nc, :nc] = f * (J.T * w) @ J
+    if model.has_mags:
+        sm = model.sigmas_mag(theta)
+        if model.mag_mode == 1:
+            F[:nc, :nc] += energy_information(model, core, steps)
+        else:
+            wm = 1.0 / sm[model.mag_sidx[model.station[model.mag_row]]] ** 2
+            fm = (model.nu + 1.0) / (model.nu + 3.0) if model.family == 1 else 1.0
+            F[:nc, :nc] += fm * (Jm.T * wm) @ Jm
+    if not model.fixed_noise:
+        for j in range(len(model.station_ids)):
+            F[nc + j, nc + j] = f * 4.0 * model.n_points[j] / sig[j] ** 2
+        if model._i_sigm >= 0:
+            sm = model.sigmas_mag(theta)
+            for i, j in enumerate(model.mag_stations):
+                nj = int(np.sum(model.station[model.mag_row] == j))
+                F[model._i_sigm + i, model._i_sigm + i] = 2.0 * nj / sm[i] ** 2
+    return F

@@ -162,13 +162,21 @@ def _eval(fn, x, has_blobs):
 
 
 def initial_walkers(log_prob_fn: Callable, mean, cov, n_walkers: int, rng: np.random.Generator,
-                    *, bounds=None, has_blobs=False, max_attempts: int = 100) -> np.ndarray:
+                    *, bounds=None, has_blobs=False, max_attempts: int = 100,
+                    max_drop: float | None = None) -> np.ndarray:
     """Walkers drawn from N(mean, cov), moved inside the prior box, redrawn until every one has
     a finite log-probability; ConvergenceError after ``max_attempts`` rounds.
 
     Coordinates outside the box ``bounds`` (ndim, 2) are moved inside by a random fraction
     (0.1-1) of 1e-3 of that coordinate's sigma, so walkers on a boundary stay linearly
     independent (emcee's requirement).
+
+    ``max_drop`` (default None: off): walkers whose log-probability is more than ``max_drop``
+    below the mean's are redrawn too, for the first ``max_attempts // 2`` rounds (then any
+    finite one is kept): where the posterior is curved or skewed, a Gaussian start puts a few
+    walkers far down its flanks, and the differential-evolution and stretch moves, which step
+    by the other walkers' spread, take thousands of steps to bring them back (a CAMO Draconid
+    under the ablation model: tau 600 instead of ~100).
     """
     mean = np.asarray(mean, float)
     ndim = mean.size
@@ -182,13 +190,19 @@ def initial_walkers(log_prob_fn: Callable, mean, cov, n_walkers: int, rng: np.ra
     out = np.empty((n_walkers, ndim))
     need = np.arange(n_walkers)
     last_bad = None
-    for _ in range(int(max_attempts)):
+    floor = -math.inf
+    if max_drop is not None:
+        lp0 = _eval(log_prob_fn, mean, has_blobs)
+        floor = lp0 - float(max_drop) if math.isfinite(lp0) else -math.inf
+    for attempt in range(int(max_attempts)):
         x = mean + rng.standard_normal((need.size, ndim)) @ chol.T
         eps = 1e-3 * sd * rng.uniform(0.1, 1.0, x.shape)
         x = np.where(x < lo, lo + eps, x)
         x = np.where(x > hi, hi - eps, x)
         lp = np.array([_eval(log_prob_fn, xi, has_blobs) for xi in x])
         ok = np.isfinite(lp)
+        if attempt < int(max_attempts) // 2:
+            ok &= lp >= floor
         out[need[ok]] = x[ok]
         if not ok.all():
             last_bad = x[~ok][0]
@@ -365,7 +379,7 @@ def run_emcee(target, initial_point=None, initial_cov=None, *, priors: PriorSet 
               min_tau_multiple: float = 50.0, tau_rtol: float = 0.05,
               check_every: int = 100, burn_in_tau: float = 3.0, thin=1, backend=None,
               progress: bool | str = True, n_ensembles: int = 1, init_scale: float = 1.0,
-              max_init_attempts: int = 100, pool=None,
+              max_init_attempts: int = 100, init_max_drop: float | None = None, pool=None,
               param_names: Sequence[str] | None = None) -> SamplingResult:
     """Sample a posterior with emcee until the stopping rule says stop (by default: the bulk
     ESS ``target_ess`` of the monitored quantities, :mod:`~.stopping`). A model target is
@@ -398,6 +412,8 @@ def run_emcee(target, initial_point=None, initial_cov=None, *, priors: PriorSet 
     progress : tqdm progress bar (True, False or "notebook").
     n_ensembles : independent ensembles (R-hat across them when >= 2).
     init_scale : factor on the initial covariance's standard deviations.
+    init_max_drop : initial walkers more than this below the initial point's log-probability
+        are redrawn (:func:`initial_walkers`; default None: any finite one is kept).
     pool : a ``map``-providing pool passed to emcee (``log_prob`` must be picklable).
     param_names : names for a plain-callable target (default ``p0, p1, ...``).
     """
@@ -468,7 +484,7 @@ def run_emcee(target, initial_point=None, initial_cov=None, *, priors: PriorSet 
                 raise RuntimeError("could not seed emcee's generator")  # emcee API change
             coords = initial_walkers(fn, x0, cov, nw, np.random.default_rng(init_seq),
                                      bounds=bounds, has_blobs=has_blobs,
-                                     max_attempts=max_init_attempts)
+                                     max_attempts=max_init_attempts, max_drop=init_max_drop)
             if not emcee.ensemble.walkers_independent(coords):
                 raise ConvergenceError("initial walkers are not linearly independent: the "
                                        "initial covariance is (nearly) singular")
@@ -537,7 +553,9 @@ def run_emcee(target, initial_point=None, initial_cov=None, *, priors: PriorSet 
         "check_every": rule.check_every, "burn_in_tau": rule.burn_in_tau,
         "stop_rule": rule.rule, "target_ess": rule.target_ess,
         "min_n_over_tau": rule.min_n_over_tau, "max_rhat": rule.max_rhat,
-        "init_scale": float(init_scale), "backend": ",".join(sorted({p for p in paths if p})),
+        "init_scale": float(init_scale),
+        "init_max_drop": "" if init_max_drop is None else float(init_max_drop),
+        "backend": ",".join(sorted({p for p in paths if p})),
         "resumed_from_step": int(max(resumed)),
     }
     last = monitor.measurements[-1] if monitor.measurements else None
