@@ -35,11 +35,18 @@ with Knudsen-Langmuir ablation and heat balance, NRLMSISE-00), and robustness ru
 Draconids: ``camo-DRA-expatm`` (data from the isothermal exponential atmosphere, H = 6 km,
 fitted with MSIS), ``camo-DRA-tau2`` (luminous efficiency 2 % instead of 0.7 %, the prior's
 median), ``camo-DRA-frag`` (the body splits 70/30 when it has lost 30 % of its mass; light
-centroid and total light observed), ``moderate-GEM-angles`` (magnitudes ignored).
+centroid and total light observed), ``moderate-GEM-angles`` (magnitudes ignored),
+``allsky-PER`` (all-sky Perseids), ``moderate-GEM-rho`` (diagnosis: the density prior narrowed
+to the simulated Geminids' 1000-3000 kg/m^3).
+
+``tolerance``
+    The sampler's integration tolerances against 1e4 times tighter ones: log-likelihood, V_g
+    and v_inf differences over draws of the Laplace start.
 
 Usage::
 
     nice -n 10 python benchmarks/bench_ablation_likelihood.py eval
+    nice -n 10 python benchmarks/bench_ablation_likelihood.py tolerance
     nice -n 10 python benchmarks/bench_ablation_likelihood.py posterior
     nice -n 10 python benchmarks/bench_ablation_likelihood.py coverage --case camo-DRA -n 30
     python benchmarks/bench_ablation_likelihood.py report
@@ -61,6 +68,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import bayesmeteor as bm  # noqa: E402
+from bayesmeteor.inference.priors import Uniform  # noqa: E402
 from bayesmeteor.models.ablation_reference import exponential_atmosphere  # noqa: E402
 from bayesmeteor.models.ablation_variants import AblationVariant  # noqa: E402
 
@@ -76,6 +84,10 @@ CASES = {
         split_mass_loss=0.3, split_fraction=0.7)}, {}),
     "moderate-GEM-angles": ("moderate", "GEM", {}, {"magnitudes": "none"}),
     "allsky-PER": ("allsky", "PER", {}, {}),
+    # diagnosis of the moderate-GEM bias: the density prior narrowed to the simulated Geminids'
+    # range (not a default: it shows how much of the bias the broad density prior makes)
+    "moderate-GEM-rho": ("moderate", "GEM", {}, {"priors": {"ln_rho": Uniform(
+        math.log(1000.0), math.log(3000.0))}}),
 }
 
 
@@ -196,28 +208,36 @@ def cmd_posterior(args) -> None:
     import arviz_stats
 
     rows = []
-    for case, idx in (("camo-DRA", 0), ("moderate-GEM", 0)):
+    for case, idx in (("camo-DRA", 0), ("moderate-GEM", 0), ("moderate-GEM", 1),
+                      ("allsky-PER", 0)):
         ev = simulate_case(case, idx, seed=1)
+        ref = reference_option(case, ev)
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            bm.sample(ev, "ablation", seed=0, max_steps=200)    # warm the numba caches
+            bm.sample(ev, "ablation", seed=0, max_steps=200, **ref)    # warm the numba caches
             t0 = time.perf_counter()
             c0 = time.process_time()
-            dt = bm.sample(ev, "ablation", seed=args.seed)
+            dt = bm.sample(ev, "ablation", seed=args.seed, **ref)
             wall, cpu = time.perf_counter() - t0, time.process_time() - c0
         names = ["ra_g", "dec_g", "vg", "v_inf"]
         ess = arviz_stats.ess(dt, var_names=names)
         rows.append({"event": ev.name, "wall_s": wall, "cpu_s": cpu,
+                     "n_points": int(sum(st.t_s.size for st in ev.stations)),
+                     "n_stations": len(ev.stations),
+                     "rhat_max": float(np.max(dt["sample_stats"].attrs.get(
+                         "monitored_rhat", [np.nan]))),
                      "n_steps": int(dt.attrs["n_steps"]), "n_walkers": int(dt.attrs["n_walkers"]),
                      "tau_max": float(np.max(dt.attrs["tau"])),
                      "converged": bool(dt.attrs["converged"]),
                      **{f"ess_{k}": float(ess[k]) for k in names}})
-    print(f"{'event':28s} {'wall s':>7s} {'cpu s':>6s} {'steps':>6s} {'walk':>4s} {'tau':>6s} "
-          f"{'ESS ra':>7s} {'dec':>6s} {'vg':>6s} {'v_inf':>6s}")
+    print(f"{'event':28s} {'pts':>4s} {'wall s':>7s} {'cpu s':>6s} {'steps':>6s} {'walk':>4s} "
+          f"{'tau':>6s} {'ESS ra':>7s} {'dec':>6s} {'vg':>6s} {'v_inf':>6s} {'R-hat':>6s}")
     for r in rows:
-        print(f"{r['event']:28s} {r['wall_s']:7.1f} {r['cpu_s']:6.1f} {r['n_steps']:6d} "
+        print(f"{r['event']:28s} {r['n_points']:4d} {r['wall_s']:7.1f} {r['cpu_s']:6.1f} "
+              f"{r['n_steps']:6d} "
               f"{r['n_walkers']:4d} {r['tau_max']:6.1f} {r['ess_ra_g']:7.0f} "
-              f"{r['ess_dec_g']:6.0f} {r['ess_vg']:6.0f} {r['ess_v_inf']:6.0f}")
+              f"{r['ess_dec_g']:6.0f} {r['ess_vg']:6.0f} {r['ess_v_inf']:6.0f} "
+              f"{r['rhat_max']:6.3f}")
     _save("posterior", rows)
 
 

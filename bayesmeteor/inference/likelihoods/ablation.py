@@ -45,16 +45,20 @@ Parameters (``param_names``)
 ``v_mid`` (m/s)
     Speed at ``t_a``. ``v_inf`` (the speed at ``h_top``) is derived: the posterior is close to
     Gaussian in ``v_mid`` and the deceleration, not in ``v_inf``.
-``ln_m``, ``ln_rho``, ``ln_gamma_a``, ``ln_sigma_mid``, ``h_onset``, ``ln_tau`` (magnitudes)
+``ln_m``, ``ln_rho``, ``ln_gamma_a``, ``ln_sigma_ref``, ``h_onset``, ``ln_tau`` (magnitudes)
     Mass at ``t_a`` (log kg), bulk density (log kg/m^3), drag coefficient times shape factor
-    (Gamma A, log), the effective ablation coefficient at ``P`` (log s^2/m^2: ``sigma / (1 +
-    (rho_on / rho(P))^2)``, what the track measures; sampling it instead of ``sigma`` removes
-    the curved ridge between ``sigma`` and the onset), onset height of ablation (m) and
+    (Gamma A, log), the effective ablation coefficient at the reference height
+    ``h_sigma_ref`` (log s^2/m^2: ``sigma / (1 + (rho_on / rho_ref)^2)``, what the track
+    measures; the height, in the metadata as ``sigma_reference_height_m``, is where its Laplace
+    variance is smallest, usually in the lower half of the track, so that it is uncorrelated
+    with the onset: sampling ``sigma``, or the coefficient at the middle of the track, leaves a
+    curved ridge with the onset and autocorrelation times of 200-600 steps on CAMO
+    Draconids instead of ~60), onset height of ablation (m) and
     luminous efficiency (log). The onset
     (:mod:`bayesmeteor.models.single_body`) is needed because a body heats before it ablates:
     the classical constant sigma from the top makes it lose mass in proportion to its
     deceleration above the first point (40 % for a CAMO Draconid), which lowers the drag there
-    and so the speed lost (by ~13 %, 10 m/s). The angles fix ``B``, ``sigma_mid`` and weakly
+    and so the speed lost (by ~13 %, 10 m/s). The angles fix ``B``, ``sigma_ref`` and weakly
     ``h_onset``, the magnitudes ``tau m``; the rest follows from the priors (a flat, linear
     direction in these logs).
 ``dt_<station>`` (s), ``sigma_<station>`` (rad)
@@ -66,7 +70,7 @@ radiant; ``x, y, z`` uniform within +-100 km; ``v_mid`` uniform 1-73 km/s, with 
 on [ln 1e-10, ln 1e4] (log-uniform mass); ``ln_rho`` uniform on [ln 100, ln 8000] (cometary to
 iron); ``ln_gamma_a`` normal, median 1.21 (a sphere with Gamma = 1, WMPL's), sigma 0.35;
 uniform in ``ln sigma`` on [ln 1e-9, ln 1e-6] (0.001-1 s^2/km^2; the support of the derived
-``sigma`` with a flat prior on ``ln_sigma_mid``, the Jacobian being 1); ``h_onset`` normal
+``sigma`` with a flat prior on ``ln_sigma_ref``, the Jacobian being 1); ``h_onset`` normal
 around the height of the first detected point (``onset_m``, default the point solution's
 begin height), sigma ``onset_sd_m`` = 5 km (about a scale height), truncated to [60, 200] km:
 faint meteors become visible when they start to ablate (the heat-balance model puts the onset
