@@ -467,3 +467,16 @@ def test_atmosphere_option(camo_event, camo_model):
     m = AblationModel(camo_event, point=camo_model.point, atmosphere=tab)
     assert m.atmosphere is tab
     assert math.isfinite(m.log_likelihood(m.initial_point()))
+
+
+def test_bayes_solver_takes_priors(camo_event):
+    """solve(event, "bayes-<model>", priors=...) hands the priors to the sampler, not to the
+    classical point solver (which rejected them as an unknown option)."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        sol = bm.solve(camo_event, "bayes-mpf-linear", seed=1, max_steps=100,
+                       priors={"v_mean": Uniform(10e3, 40e3)})
+    post = sol.extra["posterior"]
+    assert '"hi": 40000.0' in str(post.attrs["priors"])
+    v = post["posterior"]["v_mean"].values
+    assert v.min() >= 10e3 and v.max() <= 40e3

@@ -307,9 +307,11 @@ def solve_bayes(event, model: str, seed=None, **options):
     A model with an ``update_solution(solution, datatree)`` method (``ablation``) then puts its
     own posterior trajectory, speed and orbit into the Solution."""
     cls = _model_class(model)
+    priors = options.pop("priors", None)          # sample()'s, not a solver option
     _, _, _, solver = _split(cls, options)
     point = cls.compute_point(event, solver)
-    dt, m = sample(event, model, seed, point=point, return_model=True, **options)
+    dt, m = sample(event, model, seed, priors=priors, point=point, return_model=True,
+                   **options)
     sol = cls.solution_of_point(point)
     sol.method = f"bayes-{model}"
     sol.uncertainty = posterior_summary(dt)
