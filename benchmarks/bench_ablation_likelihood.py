@@ -36,8 +36,9 @@ Draconids: ``camo-DRA-expatm`` (data from the isothermal exponential atmosphere,
 fitted with MSIS), ``camo-DRA-tau2`` (luminous efficiency 2 % instead of 0.7 %, the prior's
 median), ``camo-DRA-frag`` (the body splits 70/30 when it has lost 30 % of its mass; light
 centroid and total light observed), ``moderate-GEM-angles`` (magnitudes ignored),
-``allsky-PER`` (all-sky Perseids), ``moderate-GEM-rho`` (diagnosis: the density prior narrowed
-to the simulated Geminids' 1000-3000 kg/m^3).
+``allsky-PER`` (all-sky Perseids), ``moderate-GEM-rho`` and ``moderate-GEM-sigma`` (diagnoses
+of the moderate-GEM bias: the density prior narrowed to the simulated Geminids' 1000-3000
+kg/m^3; a log-normal prior on the ablation coefficient).
 
 ``tolerance``
     The sampler's integration tolerances against 1e4 times tighter ones: log-likelihood, V_g
@@ -68,7 +69,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import bayesmeteor as bm  # noqa: E402
-from bayesmeteor.inference.priors import Uniform  # noqa: E402
+from bayesmeteor.inference.priors import Normal, Uniform  # noqa: E402
 from bayesmeteor.models.ablation_reference import exponential_atmosphere  # noqa: E402
 from bayesmeteor.models.ablation_variants import AblationVariant  # noqa: E402
 
@@ -88,6 +89,11 @@ CASES = {
     # range (not a default: it shows how much of the bias the broad density prior makes)
     "moderate-GEM-rho": ("moderate", "GEM", {}, {"priors": {"ln_rho": Uniform(
         math.log(1000.0), math.log(3000.0))}}),
+    # diagnosis: a log-normal prior on the effective ablation coefficient (median 0.05
+    # s^2/km^2, a factor 3.3 at 1 sigma: Ceplecha's classes span 0.014-0.21) instead of the flat
+    # ln sigma on 0.001-1 s^2/km^2
+    "moderate-GEM-sigma": ("moderate", "GEM", {}, {"priors": {"ln_sigma_ref": Normal(
+        math.log(0.05e-6), 1.2)}}),
 }
 
 
