@@ -460,6 +460,9 @@ def test_implausible_photometry_is_ignored_with_a_warning(camo_event, camo_model
     assert not m2.has_mags and "ln_tau" not in m2.param_names
     assert sum("disagrees" in w for w in m2.warnings()) == 2
     assert math.isfinite(m2.log_likelihood(m2.initial_point()))
+    # the check holds with white magnitude noise too (it had no weights there)
+    m3 = AblationModel(ev2, point=camo_model.point, magnitude_noise="white")
+    assert not m3.has_mags and sum("disagrees" in w for w in m3.warnings()) == 2
 
 
 def test_atmosphere_option(camo_event, camo_model):

@@ -442,11 +442,10 @@ class AblationModel(RayModel):
     def _setup_energy(self, kind):
         """The photometric-energy likelihood (``magnitude_noise="energy"``): trapezoid weights
         (s) of every station's magnitude frames in time (:func:`.ablation_kernel.
-        _energy_loglike`)."""
+        _energy_loglike`); computed with white magnitude noise too, for the photometry check
+        (:func:`.ablation_start.inconsistent_mag_stations`), which they left inactive."""
         self.mag_mode = 1 if (kind == "energy" and self.has_mags) else 0
         self.mag_w = np.zeros(self.mag_row.size)
-        if self.mag_mode == 0:
-            return
         t = self.t[self.mag_row]
         st = self.station[self.mag_row]
         for j in self.mag_stations:
