@@ -138,6 +138,10 @@ MAG_LIMIT = 30.0
 SAMPLING_ATOL_FACTOR = 100.0
 """Factor on LINE_ATOL: the smallest tolerances of the sampled likelihood
 (:meth:`AblationModel.sampling_atol`)."""
+FINE_MAX_STEPS = 450
+"""Step budget per pass of the fine integration (start fit, Fisher information): a fast all-sky
+Perseid that loses half its mass needs ~140 steps per pass at 1e-6 m, close to the former 250
+(the step table of 2 x 450 rows still fits under the allocator's 128 KB mmap threshold)."""
 NOISE_ATOL_FRACTION = 1e-3
 """Length tolerance of the sampled likelihood's integration relative to the smallest station
 noise in metres (:meth:`AblationModel.sampling_atol`)."""
@@ -494,7 +498,7 @@ class AblationModel(RayModel):
         quantities (:meth:`sampling_atol`) and ``_packed_fine``
         (:data:`~bayesmeteor.models.single_body.LINE_ATOL`) for the start fit and the Fisher
         information, whose finite differences need the smoother integration."""
-        self._packed_fine = self._pack_with(LINE_ATOL)
+        self._packed_fine = self._pack_with(LINE_ATOL, max_steps=FINE_MAX_STEPS)
         self._packed = self._pack_with(self.sampling_atol())
 
     def sampling_atol(self) -> np.ndarray:
@@ -512,7 +516,7 @@ class AblationModel(RayModel):
             a = max(a, NOISE_ATOL_FRACTION * float(np.min(np.asarray(sig) * rng)))
         return np.array([a, a, 1e-3 * a, max(a, 0.1), 0.1, 1e-4])
 
-    def _pack_with(self, atol):
+    def _pack_with(self, atol, max_steps: int = 250):
         d = self.data
         sigm = self.sigma_mag_nominal
         return K.pack(
@@ -527,7 +531,8 @@ class AblationModel(RayModel):
             n_stations=len(self.station_ids), free=self.free, i_sig=getattr(self, "_i_sig", -1),
             i_sigm=getattr(self, "_i_sigm", -1), family=self.family,
             i_tau=K.N_PHYS if self.has_mags else -1, mag_kind=self.mag_kind,
-            gmode=d.gmode, max_steps=250, station=self.station, earth_fixed=d.earth_fixed,
+            gmode=d.gmode, max_steps=int(max_steps), station=self.station,
+            earth_fixed=d.earth_fixed,
             mag_row=self.mag_row, mag_sidx=self.mag_sidx, mag_mode=self.mag_mode,
             mag_w=self.mag_w, energy_sigma=self.energy_sigma,
             energy_station_sigma=self.energy_station_sigma)

@@ -284,7 +284,9 @@ def energy_information(model, core, steps) -> np.ndarray:
 
 def fisher_information(model, theta=None) -> np.ndarray:
     """Gauss-Newton information of the angles and magnitudes (central differences of
-    :meth:`all_residuals`) plus ``2 d n_j / sigma_j^2`` for every noise scale."""
+    :meth:`all_residuals`; one-sided where the integration fails on one side, e.g. a start
+    next to a rejection-limited step pattern) plus ``2 d n_j / sigma_j^2`` for every noise
+    scale."""
     theta = model.initial_point() if theta is None else np.asarray(theta, float)
     nc = len(model._core_names)
     core = theta[:nc]
@@ -297,8 +299,13 @@ def fisher_information(model, theta=None) -> np.ndarray:
         dp[i] = steps[i]
         rp, mp_ = model.all_residuals(core + dp)
         rm, mm = model.all_residuals(core - dp)
-        J[:, i] = (rp - rm).ravel() / (2.0 * steps[i])
-        Jm[:, i] = (mp_ - mm) / (2.0 * steps[i])
+        h = 2.0 * steps[i]
+        if not np.all(np.isfinite(rp)):
+            rp, mp_, h = r0, m0, steps[i]
+        elif not np.all(np.isfinite(rm)):
+            rm, mm, h = r0, m0, steps[i]
+        J[:, i] = (rp - rm).ravel() / h
+        Jm[:, i] = (mp_ - mm) / h
     J = np.nan_to_num(J)
     Jm = np.nan_to_num(Jm)
     sig = model.sigmas(theta)
