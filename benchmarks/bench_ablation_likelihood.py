@@ -35,11 +35,19 @@ with Knudsen-Langmuir ablation and heat balance, NRLMSISE-00), and robustness ru
 Draconids: ``camo-DRA-expatm`` (data from the isothermal exponential atmosphere, H = 6 km,
 fitted with MSIS), ``camo-DRA-tau2`` (luminous efficiency 2 % instead of 0.7 %, the prior's
 median), ``camo-DRA-frag`` (the body splits 70/30 when it has lost 30 % of its mass; light
-centroid and total light observed), ``moderate-GEM-angles`` (magnitudes ignored).
+centroid and total light observed), ``moderate-GEM-angles`` (magnitudes ignored),
+``allsky-PER`` (all-sky Perseids), ``moderate-GEM-rho`` and ``moderate-GEM-sigma`` (diagnoses
+of the moderate-GEM bias: the density prior narrowed to the simulated Geminids' 1000-3000
+kg/m^3; a log-normal prior on the ablation coefficient).
+
+``tolerance``
+    The sampler's integration tolerances against 1e4 times tighter ones: log-likelihood, V_g
+    and v_inf differences over draws of the Laplace start.
 
 Usage::
 
     nice -n 10 python benchmarks/bench_ablation_likelihood.py eval
+    nice -n 10 python benchmarks/bench_ablation_likelihood.py tolerance
     nice -n 10 python benchmarks/bench_ablation_likelihood.py posterior
     nice -n 10 python benchmarks/bench_ablation_likelihood.py coverage --case camo-DRA -n 30
     python benchmarks/bench_ablation_likelihood.py report
@@ -61,6 +69,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import bayesmeteor as bm  # noqa: E402
+from bayesmeteor.inference.priors import Normal, Uniform  # noqa: E402
 from bayesmeteor.models.ablation_reference import exponential_atmosphere  # noqa: E402
 from bayesmeteor.models.ablation_variants import AblationVariant  # noqa: E402
 
@@ -75,6 +84,16 @@ CASES = {
     "camo-DRA-frag": ("camo", "DRA", {"ablation_model": AblationVariant(
         split_mass_loss=0.3, split_fraction=0.7)}, {}),
     "moderate-GEM-angles": ("moderate", "GEM", {}, {"magnitudes": "none"}),
+    "allsky-PER": ("allsky", "PER", {}, {}),
+    # diagnosis of the moderate-GEM bias: the density prior narrowed to the simulated Geminids'
+    # range (not a default: it shows how much of the bias the broad density prior makes)
+    "moderate-GEM-rho": ("moderate", "GEM", {}, {"priors": {"ln_rho": Uniform(
+        math.log(1000.0), math.log(3000.0))}}),
+    # diagnosis: a log-normal prior on the effective ablation coefficient (median 0.05
+    # s^2/km^2, a factor 3.3 at 1 sigma: Ceplecha's classes span 0.014-0.21) instead of the flat
+    # ln sigma on 0.001-1 s^2/km^2
+    "moderate-GEM-sigma": ("moderate", "GEM", {}, {"priors": {"ln_sigma_ref": Normal(
+        math.log(0.05e-6), 1.2)}}),
 }
 
 
@@ -146,34 +165,85 @@ def cmd_eval(args) -> None:
     _save("eval", rows)
 
 
+# --------------------------------------------------------------------------- tolerance
+
+def cmd_tolerance(args) -> None:
+    """The sampler's integration tolerances against 100x tighter ones than the start fit's:
+    log-likelihood and derived V_g / v_inf differences over draws of the Laplace start."""
+    from bayesmeteor.inference.likelihoods import ablation_kernel as K
+    from bayesmeteor.inference.likelihoods.ablation import AblationModel
+    from bayesmeteor.models.single_body import LINE_ATOL
+
+    rows = []
+    for case, idx in (("camo-DRA", 0), ("moderate-GEM", 0), ("moderate-GEM", 1),
+                      ("allsky-PER", 0)):
+        ev = simulate_case(case, idx, seed=1)
+        m = AblationModel(ev)
+        x = m.initial_point()
+        X = np.random.default_rng(0).multivariate_normal(x, m.initial_covariance(), args.draws)
+        ref = m._pack_with(LINE_ATOL * 0.01)
+        ll_ref = np.array([K.ablation_loglike_packed(np.ascontiguousarray(t), *ref) for t in X])
+        ll = np.array([m._loglike(np.ascontiguousarray(t)) for t in X])
+        ok = np.isfinite(ll_ref) & np.isfinite(ll)
+        taus = np.empty(m.t.size)
+        steps = int(K._solve(np.ascontiguousarray(x), *m._packed, taus)[2])
+        steps_ref = int(K._solve(np.ascontiguousarray(x), *ref, taus)[2])
+        d_samp = m.derived(X[ok])
+        packed = m._packed
+        m._packed = ref
+        d_ref = m.derived(X[ok])
+        m._packed = packed
+        dvg = 1e3 * np.nanmax(np.abs(d_samp["vg"] - d_ref["vg"]))
+        dvi = 1e3 * np.nanmax(np.abs(d_samp["v_inf"] - d_ref["v_inf"]))
+        rows.append({"event": ev.name, "atol_m": float(m.sampling_atol()[0]),
+                     "steps": steps, "steps_ref": steps_ref,
+                     "dll_max": float(np.max(np.abs(ll[ok] - ll_ref[ok]))),
+                     "dvg_max_m_s": float(dvg), "dvinf_max_m_s": float(dvi),
+                     "n_draws": int(ok.sum())})
+    print(f"{'event':28s} {'atol m':>8s} {'steps':>5s} {'ref':>4s} {'|dll|max':>9s} "
+          f"{'dVg m/s':>8s} {'dvinf':>7s}")
+    for r in rows:
+        print(f"{r['event']:28s} {r['atol_m']:8.1e} {r['steps']:5d} {r['steps_ref']:4d} "
+              f"{r['dll_max']:9.2e} {r['dvg_max_m_s']:8.3f} {r['dvinf_max_m_s']:7.3f}")
+    _save("tolerance", rows)
+
+
 # --------------------------------------------------------------------------- posterior
 
 def cmd_posterior(args) -> None:
     import arviz_stats
 
     rows = []
-    for case, idx in (("camo-DRA", 0), ("moderate-GEM", 0)):
+    for case, idx in (("camo-DRA", 0), ("moderate-GEM", 0), ("moderate-GEM", 1),
+                      ("allsky-PER", 0)):
         ev = simulate_case(case, idx, seed=1)
+        ref = reference_option(case, ev)
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            bm.sample(ev, "ablation", seed=0, max_steps=200)    # warm the numba caches
+            bm.sample(ev, "ablation", seed=0, max_steps=200, **ref)    # warm the numba caches
             t0 = time.perf_counter()
             c0 = time.process_time()
-            dt = bm.sample(ev, "ablation", seed=args.seed)
+            dt = bm.sample(ev, "ablation", seed=args.seed, **ref)
             wall, cpu = time.perf_counter() - t0, time.process_time() - c0
         names = ["ra_g", "dec_g", "vg", "v_inf"]
         ess = arviz_stats.ess(dt, var_names=names)
         rows.append({"event": ev.name, "wall_s": wall, "cpu_s": cpu,
+                     "n_points": int(sum(st.t_s.size for st in ev.stations)),
+                     "n_stations": len(ev.stations),
+                     "rhat_max": float(np.max(dt["sample_stats"].attrs.get(
+                         "monitored_rhat", [np.nan]))),
                      "n_steps": int(dt.attrs["n_steps"]), "n_walkers": int(dt.attrs["n_walkers"]),
                      "tau_max": float(np.max(dt.attrs["tau"])),
                      "converged": bool(dt.attrs["converged"]),
                      **{f"ess_{k}": float(ess[k]) for k in names}})
-    print(f"{'event':28s} {'wall s':>7s} {'cpu s':>6s} {'steps':>6s} {'walk':>4s} {'tau':>6s} "
-          f"{'ESS ra':>7s} {'dec':>6s} {'vg':>6s} {'v_inf':>6s}")
+    print(f"{'event':28s} {'pts':>4s} {'wall s':>7s} {'cpu s':>6s} {'steps':>6s} {'walk':>4s} "
+          f"{'tau':>6s} {'ESS ra':>7s} {'dec':>6s} {'vg':>6s} {'v_inf':>6s} {'R-hat':>6s}")
     for r in rows:
-        print(f"{r['event']:28s} {r['wall_s']:7.1f} {r['cpu_s']:6.1f} {r['n_steps']:6d} "
+        print(f"{r['event']:28s} {r['n_points']:4d} {r['wall_s']:7.1f} {r['cpu_s']:6.1f} "
+              f"{r['n_steps']:6d} "
               f"{r['n_walkers']:4d} {r['tau_max']:6.1f} {r['ess_ra_g']:7.0f} "
-              f"{r['ess_dec_g']:6.0f} {r['ess_vg']:6.0f} {r['ess_v_inf']:6.0f}")
+              f"{r['ess_dec_g']:6.0f} {r['ess_vg']:6.0f} {r['ess_v_inf']:6.0f} "
+              f"{r['rhat_max']:6.3f}")
     _save("posterior", rows)
 
 
@@ -337,6 +407,8 @@ def main(argv=None) -> None:
     e = sub.add_parser("eval")
     e.add_argument("--repeat", type=int, default=5)
     e.add_argument("--calls", type=int, default=2000)
+    t = sub.add_parser("tolerance")
+    t.add_argument("--draws", type=int, default=200)
     p = sub.add_parser("posterior")
     p.add_argument("--seed", type=int, default=1)
     c = sub.add_parser("coverage")
@@ -347,8 +419,8 @@ def main(argv=None) -> None:
     c.add_argument("--redo", action="store_true")
     sub.add_parser("report")
     args = ap.parse_args(argv)
-    {"eval": cmd_eval, "posterior": cmd_posterior, "coverage": cmd_coverage,
-     "report": cmd_report}[args.cmd](args)
+    {"eval": cmd_eval, "tolerance": cmd_tolerance, "posterior": cmd_posterior,
+     "coverage": cmd_coverage, "report": cmd_report}[args.cmd](args)
 
 
 if __name__ == "__main__":

@@ -171,6 +171,8 @@ def sample(event, model: str = "mpf-linear", seed=None, *, priors=None, point=No
     sampler.setdefault("check_every", 100)
     sampler.setdefault("n_ensembles", DEFAULT_ENSEMBLES)
     sampler.setdefault("initial_cov", m.initial_covariance(pri))
+    if getattr(m, "init_max_drop", None) is not None:   # the model's start screening
+        sampler.setdefault("init_max_drop", m.init_max_drop)
     pre = m.warnings()
     attrs = {"point_method": cls.point_method_name(), "event": getattr(event, "name", "")}
     dt = sample_model(m, pri, seed=ss, attrs=attrs, **build, **sampler)
@@ -332,9 +334,11 @@ def solve_bayes(event, model: str, seed=None, **options):
     A model with an ``update_solution(solution, datatree)`` method (``ablation``) then puts its
     own posterior trajectory, speed and orbit into the Solution."""
     cls = _model_class(model)
+    priors = options.pop("priors", None)          # sample()'s, not a solver option
     _, _, _, solver = _split(cls, options)
     point = cls.compute_point(event, solver)
-    dt, m = sample(event, model, seed, point=point, return_model=True, **options)
+    dt, m = sample(event, model, seed, priors=priors, point=point, return_model=True,
+                   **options)
     sol = cls.solution_of_point(point)
     sol.method = f"bayes-{model}"
     sol.uncertainty = posterior_summary(dt)
