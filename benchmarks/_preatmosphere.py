@@ -101,20 +101,25 @@ def truth_record(event, **meta) -> dict:
 
 
 def solve_record(event, methods, seed: int, correct=None, **meta) -> dict:
-    """Solve ``event`` with each method; per method the estimate, its stated speed sigma, the
-    solution's features, the errors against the truth and, with ``correct`` (a callable
-    solution -> corrected solution), the corrected solution's errors and calibration inputs."""
+    """Solve ``event`` with each method (names, or a mapping name -> solve options); per method
+    the estimate, its stated speed sigma, the solution's features, the errors against the
+    truth and, with ``correct`` (a callable ``(solution, event) -> corrected solution``, or a
+    mapping of such callables by name), the corrected solution's errors and calibration
+    inputs (under ``"corrected"``, or under each name)."""
     from bayesmeteor.evaluation.calibration import calibration_inputs
     from bayesmeteor.methods import solve
     from bayesmeteor.results.preatmosphere import formal_uncertainty
 
     rec = dict(meta, event=event.name, dv_m_s=dv_true_m_s(event),
                v_b_m_s=float(event.truth["v_init_km_s"]) * 1e3, methods={})
-    for m in methods:
+    options = methods if isinstance(methods, dict) else {m: {} for m in methods}
+    corrections = correct if isinstance(correct, dict) else (
+        {} if correct is None else {"corrected": correct})
+    for m, opts in options.items():
         try:
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")
-                sol = solve(event, m, seed=seed)
+                sol = solve(event, m, seed=seed, **opts)
                 if sol.uncertainty is None:
                     sol.uncertainty = formal_uncertainty(sol)
                 feats = solution_features(sol, event).to_dict()
@@ -127,18 +132,19 @@ def solve_record(event, methods, seed: int, correct=None, **meta) -> dict:
                "features": feats,
                "errors": trajectory_errors(event.truth, sol),
                "calibration": calibration_inputs(event.truth, sol)}
-        if correct is not None:
+        for name, fn in corrections.items():
             try:
-                c = correct(sol, event)
+                c = fn(sol, event)
                 pre = c.extra["preatmosphere"]
-                out["corrected"] = {"v_hat_m_s": c.v_init_m_s, "dv_m_s": pre["dv_m_s"],
-                                    "sigma_dv_m_s": pre["sigma_m_s"],
-                                    "atm_m_s": pre["atmosphere"]["mean_m_s"],
-                                    "method_m_s": pre["shortfall"]["bias_m_s"],
-                                    "errors": trajectory_errors(event.truth, c),
-                                    "calibration": calibration_inputs(event.truth, c)}
+                out[name] = {"v_hat_m_s": c.v_init_m_s, "dv_m_s": pre["dv_m_s"],
+                             "sigma_dv_m_s": pre["sigma_m_s"],
+                             "atm_m_s": pre["atmosphere"]["mean_m_s"],
+                             "method_m_s": pre["shortfall"]["bias_m_s"],
+                             "variant": pre["variant"], "n_warnings": len(pre["warnings"]),
+                             "errors": trajectory_errors(event.truth, c),
+                             "calibration": calibration_inputs(event.truth, c)}
             except Exception as exc:  # noqa: BLE001
-                out["corrected"] = {"error": f"{type(exc).__name__}: {exc}"}
+                out[name] = {"error": f"{type(exc).__name__}: {exc}"}
         rec["methods"][m] = out
     return rec
 

@@ -219,6 +219,7 @@ def _cv_method(feats, y, sig, dva, folds=5) -> float:
     """5-fold cross-validated RMS of (y - prediction) / sqrt(k^2 sigma^2 + s^2): the
     lambda_V-like figure of the method term on meteors it was not fitted to."""
     from bayesmeteor.results.preatmosphere.features import design
+    from bayesmeteor.results.preatmosphere.table import _clip_terms
 
     z = []
     idx = np.arange(len(y))
@@ -229,8 +230,9 @@ def _cv_method(feats, y, sig, dva, folds=5) -> float:
                              [v for v, t in zip(sig, test) if not t],
                              [v for v, t in zip(dva, test) if not t], METHOD_TERMS)
         for i in idx[test]:
-            x = design(feats[i], METHOD_TERMS, {"dv_atm_m_s": dva[i]})
-            sd = 0.0 if not np.isfinite(sig[i]) else sig[i]
+            x = _clip_terms(e, METHOD_TERMS, design(feats[i], METHOD_TERMS,
+                                                    {"dv_atm_m_s": dva[i]}))
+            sd = sig[i] if np.isfinite(sig[i]) and sig[i] > 0 else (e["sigma_fill_m_s"] or 0.0)
             z.append((y[i] - float(np.dot(e["coef"], x)))
                      / math.sqrt((e["k"] * sd) ** 2 + e["s_m_s"] ** 2))
     return float(np.sqrt(np.mean(np.square(z))))

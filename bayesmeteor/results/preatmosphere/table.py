@@ -138,6 +138,11 @@ def _check_entry(e, where: str, kind: str) -> None:
         v = e.get(key)
         if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
             raise PreatmosphereError(f"{where}: {key!r} must be a finite number >= 0, got {v!r}")
+    fill = e.get("sigma_fill_m_s")
+    if kind == "method" and fill is not None and not (
+            isinstance(fill, (int, float)) and math.isfinite(fill) and fill > 0):
+        raise PreatmosphereError(f"{where}: 'sigma_fill_m_s' must be null or a finite number "
+                                 f"> 0, got {fill!r}")
 
 
 class PreatmosphereTable:
@@ -283,19 +288,47 @@ class PreatmosphereTable:
         except ValidationError as exc:
             info["warnings"].append(f"method term {key!r} not applied: {exc}")
             return corr
-        sig = 0.0 if stated_sigma_m_s is None or not math.isfinite(stated_sigma_m_s) \
-            else float(stated_sigma_m_s)
+        stated = stated_sigma_m_s is not None and math.isfinite(stated_sigma_m_s) \
+            and stated_sigma_m_s > 0
+        sig = float(stated_sigma_m_s) if stated else 0.0
         k = max(float(m["k"]), 1.0)
         var = (k * k - 1.0) * sig * sig + float(m["s_m_s"]) ** 2
+        fill = m.get("sigma_fill_m_s")
+        if not stated and isinstance(fill, (int, float)) and fill > 0:
+            # the method states no sigma here though it usually does: its training median
+            var += (k * float(fill)) ** 2
+            info["warnings"].append(f"{method} states no speed sigma: the method term assumes "
+                                    f"the training median {fill:.3g} m/s")
         info["method_term"] = key
         info["warnings"] += _range_warnings(m, m["terms"], xm)
+        xm = _clip_terms(m, m["terms"], xm)
         return Correction(mu, float(e["sigma_ln"]), float(np.dot(m["coef"], xm)), var, info)
+
+
+CLIPPED_TERMS = ("decel",)
+"""Method terms held inside the central 98 % of their training values (``clip`` of the entry),
+in the fit and in a prediction: the observed deceleration ``v_fhav - v_avg`` of a failed fit can
+be tens of km/s, which a linear term would turn into a correction of kilometres per second."""
+
+
+def _clip_terms(entry, terms, x) -> np.ndarray:
+    clip = entry.get("clip") or {}
+    x = np.array(x, float)
+    for i, t in enumerate(terms):
+        if t in clip:
+            x[i] = min(max(x[i], clip[t][0]), clip[t][1])
+    return x
 
 
 def _range_warnings(entry, terms, x) -> list[str]:
     out = []
     rng = entry.get("ranges") or {}
+    clip = entry.get("clip") or {}
     for t, v in zip(terms, x):
+        if t in clip and not (clip[t][0] <= v <= clip[t][1]):
+            out.append(f"feature {t} = {v:.3g} is outside the central 98 % of the training "
+                       f"[{clip[t][0]:.3g}, {clip[t][1]:.3g}]: held at the nearer end")
+            continue
         r = rng.get(t)
         if r and not (r[0] - 1e-9 <= v <= r[1] + 1e-9):
             out.append(f"feature {t} = {v:.3g} is outside the training range [{r[0]:.3g}, "
@@ -360,13 +393,21 @@ def fit_atmosphere_entry(features: list[Features], dv_m_s, terms) -> dict:
 def fit_method_entry(features: list[Features], y_m_s, stated_sigma_m_s, dv_atm_m_s,
                      terms=("1", "dv_atm")) -> dict:
     """Maximum-likelihood fit of ``y = v_b - v_hat ~ N(gamma . x, k^2 sigma_hat^2 + s^2)``
-    (``k >= 1``; ``sigma_hat`` NaN counts as 0) on ``terms`` (``dv_atm`` is each row's
-    atmospheric prediction, m/s). Returns the JSON entry (``terms``, ``coef`` in m/s, ``k``,
-    ``s_m_s``, ``n``, ``ranges``, ``z_rms``: RMS of the normalised residuals)."""
+    (``k >= 1``) on ``terms`` (``dv_atm`` is each row's atmospheric prediction, m/s).
+    ``sigma_hat`` NaN or <= 0 (none stated) counts as 0 when no row states one (IP); else it is
+    filled with the median of the stated ones (``sigma_fill_m_s``, used again for a prediction
+    without a stated sigma): otherwise the likelihood is unbounded as ``s -> 0`` (a row of
+    variance ``s^2`` fitted exactly) and such a prediction would add no variance. Returns the JSON entry (``terms``, ``coef`` in m/s,
+    ``k``, ``s_m_s``, ``sigma_fill_m_s``, ``n``, ``ranges``, ``clip`` (:data:`CLIPPED_TERMS`),
+    ``z_rms``: RMS of the normalised
+    residuals)."""
     from scipy.optimize import minimize
 
     y = np.asarray(y_m_s, float)
-    sig = np.nan_to_num(np.asarray(stated_sigma_m_s, float), nan=0.0)
+    sig = np.asarray(stated_sigma_m_s, float)
+    given = np.isfinite(sig) & (sig > 0)
+    fill = float(np.median(sig[given])) if given.any() else None
+    sig = np.where(given, sig, 0.0 if fill is None else fill)
     rows, keep = [], []
     for i, f in enumerate(features):
         try:
@@ -380,13 +421,18 @@ def fit_method_entry(features: list[Features], y_m_s, stated_sigma_m_s, dv_atm_m
     X, y, sig = X[ok], y[ok], sig[ok]
     if y.size < 3 * len(terms) + 2:
         raise PreatmosphereError(f"too few training rows ({y.size}) for the method term")
+    clip = {t: [float(q) for q in np.quantile(X[:, i], [0.01, 0.99])]
+            for i, t in enumerate(terms) if t in CLIPPED_TERMS}
+    X = np.array([_clip_terms({"clip": clip}, terms, row) for row in X])
 
     def solve(p):
+        # bounded (k - 1 in [e^-15, e^6], s in [e^-15, e^12] m/s) so that no trial of the
+        # simplex makes every weight vanish; the weighted normal equations by least squares
+        p = np.clip(p, [-15.0, -15.0], [6.0, 12.0])
         k, s = 1.0 + math.exp(p[0]), math.exp(p[1])
         var = (k * sig) ** 2 + s * s
-        w = 1.0 / var
-        Xw = X * w[:, None]
-        g = np.linalg.solve(X.T @ Xw + 1e-12 * np.eye(X.shape[1]), Xw.T @ y)
+        w = np.sqrt(1.0 / var)
+        g, *_ = np.linalg.lstsq(X * w[:, None], y * w, rcond=None)
         r = y - X @ g
         return g, var, r, k, s
 
@@ -403,6 +449,7 @@ def fit_method_entry(features: list[Features], y_m_s, stated_sigma_m_s, dv_atm_m
             best = res
     g, var, r, k, s = solve(best.x)
     return {"terms": list(terms), "coef": [float(c) for c in g], "k": float(k),
-            "s_m_s": float(s), "n": int(y.size), "ranges": _ranges(terms, X),
+            "s_m_s": float(s), "sigma_fill_m_s": fill, "n": int(y.size),
+            "ranges": _ranges(terms, X), "clip": clip,
             "z_rms": float(np.sqrt(np.mean(r * r / var))),
             "median_residual_m_s": float(np.median(r))}
