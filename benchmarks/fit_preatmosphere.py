@@ -25,7 +25,8 @@ run resumes):
    normalised residual ``(ln dv - mu) / s`` of the ``any`` entries (0 and 1 if the scatter
    covers them).
 
-The simulator has no fragmentation, so a fragmenting body is not among the checks.
+A fragmenting body, luminous efficiencies outside the training range and clock errors are
+checked on solved meteors by benchmarks/bench_preatmosphere.py.
 """
 
 from __future__ import annotations

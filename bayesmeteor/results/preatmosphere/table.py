@@ -306,9 +306,10 @@ class PreatmosphereTable:
 
 
 CLIPPED_TERMS = ("decel",)
-"""Method terms held inside the central 98 % of their training values (``clip`` of the entry),
-in the fit and in a prediction: the observed deceleration ``v_fhav - v_avg`` of a failed fit can
-be tens of km/s, which a linear term would turn into a correction of kilometres per second."""
+"""Method terms held inside Tukey's far-out fences of their training values
+(``[Q1 - 3 IQR, Q3 + 3 IQR]``, the entry's ``clip``), in the fit and in a prediction: the
+observed deceleration ``v_fhav - v_avg`` of a failed fit can be tens of km/s, which a linear
+term would turn into a correction of kilometres per second."""
 
 
 def _clip_terms(entry, terms, x) -> np.ndarray:
@@ -326,7 +327,7 @@ def _range_warnings(entry, terms, x) -> list[str]:
     clip = entry.get("clip") or {}
     for t, v in zip(terms, x):
         if t in clip and not (clip[t][0] <= v <= clip[t][1]):
-            out.append(f"feature {t} = {v:.3g} is outside the central 98 % of the training "
+            out.append(f"feature {t} = {v:.3g} is outside the bulk of the training "
                        f"[{clip[t][0]:.3g}, {clip[t][1]:.3g}]: held at the nearer end")
             continue
         r = rng.get(t)
@@ -421,8 +422,12 @@ def fit_method_entry(features: list[Features], y_m_s, stated_sigma_m_s, dv_atm_m
     X, y, sig = X[ok], y[ok], sig[ok]
     if y.size < 3 * len(terms) + 2:
         raise PreatmosphereError(f"too few training rows ({y.size}) for the method term")
-    clip = {t: [float(q) for q in np.quantile(X[:, i], [0.01, 0.99])]
-            for i, t in enumerate(terms) if t in CLIPPED_TERMS}
+    clip = {}
+    for i, t in enumerate(terms):
+        if t in CLIPPED_TERMS:
+            q1, q3 = np.quantile(X[:, i], [0.25, 0.75])
+            clip[t] = [float(max(q1 - 3 * (q3 - q1), X[:, i].min())),
+                       float(min(q3 + 3 * (q3 - q1), X[:, i].max()))]
     X = np.array([_clip_terms({"clip": clip}, terms, row) for row in X])
 
     def solve(p):
