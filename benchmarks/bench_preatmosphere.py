@@ -43,6 +43,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import _preatmosphere as P  # noqa: E402
+from preatmosphere_report import rows  # noqa: E402
 
 from bayesmeteor.evaluation.calibration import calibrate_group  # noqa: E402
 from bayesmeteor.evaluation.scoring import criteria_for, group_stats  # noqa: E402
@@ -160,36 +161,6 @@ def summarise(records) -> dict:
     return out
 
 
-def _fmt(x, f=".3f"):
-    return "-" if x is None or (isinstance(x, float) and not math.isfinite(x)) else format(x, f)
-
-
-def table_rows(res: dict) -> list[str]:
-    """Markdown rows of the results (also used by reproduce_paper.py)."""
-    head = ["| data | system | shower | method | n kept | V_g bias before / after (km/s, "
-            "+- s.e.) | sigma_V before / after | lambda_V before / after [95 % CI] | "
-            "lambda_V no-mag | lambda_R before / after | dv median (sigma) m/s |",
-            "|---|---|---|---|---|---|---|---|---|---|---|"]
-    out = list(head)
-    for key, v in res.items():
-        var, s, sh, m = key.split("|")
-        b, a = v.get("before", {}), v.get("after", {})
-        nm = v.get("after_no_mag", {})
-        ci = a.get("lambda_V_ci") or [None, None]
-        out.append(
-            f"| {var} | {s} | {sh} | {m} | {b.get('n_kept', 0)} / {a.get('n_kept', 0)} | "
-            f"{_fmt(b.get('vg_bias_km_s'))} +- {_fmt(b.get('vg_bias_se_km_s'))} / "
-            f"{_fmt(a.get('vg_bias_km_s'))} +- {_fmt(a.get('vg_bias_se_km_s'))} | "
-            f"{_fmt(b.get('sigma_V_km_s'))} / {_fmt(a.get('sigma_V_km_s'))} | "
-            f"{_fmt(b.get('lambda_V'), '.2f')} / {_fmt(a.get('lambda_V'), '.2f')} "
-            f"[{_fmt(ci[0], '.2f')}, {_fmt(ci[1], '.2f')}] | "
-            f"{_fmt(nm.get('lambda_V'), '.2f')} | "
-            f"{_fmt(b.get('lambda_R'), '.2f')} / {_fmt(a.get('lambda_R'), '.2f')} | "
-            f"{_fmt(v.get('dv_median_m_s'), '.0f')} ({_fmt(v.get('sigma_dv_median_m_s'), '.0f')})"
-            " |")
-    return out
-
-
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--n", type=int, default=12, help="meteors per default cell")
@@ -202,7 +173,7 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     t0 = time.time()
     res = summarise(run(args))
-    print("\n".join(table_rows(res)))
+    print("\n".join(rows(res)))
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(P._clean({
         "n": args.n, "n_robust": args.n_robust, "mc_runs": args.mc_runs, "table": args.table,

@@ -443,10 +443,14 @@ def _timing_table(out: Path, report_s: float | None) -> str:
 
 
 def write_page(analyses: dict, out: Path, doc: Path, mode: str, params: dict,
-               command: str, t_start: float | None = None) -> None:
+               command: str, t_start: float | None = None,
+               preatmosphere_json: Path | None = None) -> None:
     """The whole page (module docstring) and ``OUT/reproduction.json``; ``t_start``
     (``time.perf_counter()`` when the evaluation began) adds the evaluation/report time to the
-    timing table."""
+    timing table; ``preatmosphere_json`` (default benchmarks/results/bench_preatmosphere.json,
+    if present) adds the pre-atmosphere section (:mod:`preatmosphere_report`)."""
+    from preatmosphere_report import section as preatmosphere_section
+
     doc = Path(doc)
     figdir = doc.parent / "figures" / "reproduction"
     make_fig = mode != "smoke"
@@ -551,6 +555,10 @@ def write_page(analyses: dict, out: Path, doc: Path, mode: str, params: dict,
                       sorted(pooled.values(), key=lambda v: (_order([v["method"]])[0],
                                                              v["system"]))])]
         numbers["pooled_calibration"] = pooled
+    text, pre = preatmosphere_section(preatmosphere_json)
+    if text:
+        L += [text]
+        numbers["preatmosphere"] = pre
     L += ["## Differences larger than the statistical error", ""]
     if diffs:
         L += ["Significant differences (criteria under Run):", "",

@@ -29,11 +29,14 @@ Usage::
     python benchmarks/reproduce_paper.py --mode full --workers 8
     python benchmarks/reproduce_paper.py --report-only         # re-write the page from OUT
     python benchmarks/reproduce_paper.py --only fireball,taurids
+    python benchmarks/reproduce_paper.py --preatmosphere-only  # the pre-atmosphere section
 
 An interrupted run resumes where it stopped (same command). The page is written to
 ``docs/reproduction.md`` (``--doc``), its figures to ``docs/figures/reproduction/`` and the
 numbers to ``OUT/reproduction.json``; the complete campaign reports (every table, CSV and
-figure) are in ``OUT/<experiment>/report/``.
+figure) are in ``OUT/<experiment>/report/``. The pre-atmosphere section comes from
+``benchmarks/bench_preatmosphere.py``'s JSON (``--preatmosphere``), rendered by
+``benchmarks/preatmosphere_report.py``.
 """
 
 from __future__ import annotations
@@ -190,9 +193,18 @@ def main(argv=None) -> int:
     ap.add_argument("--executor", default="process", choices=["serial", "process", "dask"])
     ap.add_argument("--only", default=None, help="comma-separated experiments")
     ap.add_argument("--report-only", action="store_true", help="do not run; re-write the page")
+    ap.add_argument("--preatmosphere", type=Path, default=None,
+                    help="JSON of benchmarks/bench_preatmosphere.py (default "
+                         "benchmarks/results/bench_preatmosphere.json, if present)")
+    ap.add_argument("--preatmosphere-only", action="store_true",
+                    help="only re-render the pre-atmosphere section into the existing page "
+                         "(no campaign is run or read)")
     args = ap.parse_args(argv)
 
     from paper_report import write_page  # benchmarks/paper_report.py
+
+    if args.preatmosphere_only:
+        return _preatmosphere_only(args.doc, args.preatmosphere)
 
     out = args.out or ROOT / "runs" / f"paper_{args.mode}"
     out.mkdir(parents=True, exist_ok=True)
@@ -216,8 +228,24 @@ def main(argv=None) -> int:
         analyses[name] = evaluate_campaign(out / name, n_boot=p["n_boot"], seed=SEED,
                                            figures=args.mode == "full")["analysis"]
     write_page(analyses, out, args.doc, args.mode, MODES[args.mode], argv_text(args),
-               t_start=t_report)
+               t_start=t_report, preatmosphere_json=args.preatmosphere)
     print(f"wrote {args.doc} ({time.perf_counter() - t0:.0f} s)", file=sys.stderr)
+    return 0
+
+
+def _preatmosphere_only(doc: Path, path: Path | None) -> int:
+    """Re-render the pre-atmosphere section of ``doc`` from the benchmark JSON."""
+    from preatmosphere_report import DEFAULT_JSON, section, splice
+
+    text, _ = section(path)
+    if not text:
+        print(f"no pre-atmosphere benchmark JSON at {path or DEFAULT_JSON}: run "
+              "benchmarks/bench_preatmosphere.py first", file=sys.stderr)
+        return 1
+    page = doc.read_text() if doc.exists() else ""
+    doc.parent.mkdir(parents=True, exist_ok=True)
+    doc.write_text(splice(page, text))
+    print(f"wrote the pre-atmosphere section of {doc}", file=sys.stderr)
     return 0
 
 

@@ -62,3 +62,53 @@ def test_smoke_run_writes_the_page(tmp_path):
                                          "los-nograv", "los-fhav-nograv", "mc-nograv")}
     timings = json.loads((out / "timings.json").read_text())
     assert timings["fireball"]["tasks"] == 8
+
+
+def _bench_json(path):
+    def stats(lam, ci, bias, n=12):
+        return {"n": n, "n_kept": n, "vg_bias_km_s": bias, "vg_bias_se_km_s": 0.01,
+                "sigma_V_km_s": abs(bias) + 0.02, "lambda_V": lam, "lambda_V_ci": ci,
+                "lambda_R": 1.1}
+
+    res = {"default|camo|DRA|los": {"before": stats(9.0, [6.0, 12.0], -0.15),
+                                    "after": stats(1.2, [0.9, 1.6], 0.004),
+                                    "after_no_mag": stats(1.4, [1.0, 1.9], 0.01)},
+           "default|allsky|PER|mc": {"before": stats(3.0, [2.0, 4.5], -0.3),
+                                     "after": stats(2.1, [1.4, 3.0], -0.2),
+                                     "after_no_mag": stats(2.2, [1.5, 3.1], -0.2)},
+           "fragmenting|camo|DRA|los": {"before": stats(8.0, [5.0, 11.0], -0.25),
+                                        "after": stats(1.7, [1.6, 1.9], -0.05)}}
+    path.write_text(json.dumps({"n": 12, "n_robust": 8, "mc_runs": 20, "table_version": "1.0",
+                                "command": "python benchmarks/bench_preatmosphere.py --n 12",
+                                "results": res}))
+    return path
+
+
+def test_preatmosphere_section_renders_and_splices(tmp_path):
+    import preatmosphere_report as pr
+
+    src = _bench_json(tmp_path / "bench.json")
+    text, numbers = pr.section(src)
+    assert text.startswith(pr.TITLE)
+    # counts against the target: camo los passes, allsky mc does not (its interval reaches 1.5)
+    assert numbers["summary"]["los"] == {"cells": 1, "after_ok": 1, "after_ci_ok": 1,
+                                         "before_ok": 0}
+    assert numbers["summary"]["mc"] == {"cells": 1, "after_ok": 0, "after_ci_ok": 1,
+                                        "before_ok": 0}
+    assert "| default | camo | DRA | los | 12 -> 12 | -0.150 +- 0.010 -> 0.004 +- 0.010 |" in text
+    assert "9.00 [6.00, 12.00] -> 1.20 [0.90, 1.60] | 1.40 [1.00, 1.90] |" in text
+    assert "**fragmenting**" in text and "| fragmenting | camo | DRA | los |" in text
+    assert pr.section(tmp_path / "missing.json") == ("", {})
+    # into a page: before the differences heading; a second splice replaces, not duplicates
+    page = "# P\n\n## A\n\nx\n\n" + pr.BEFORE + "\n\ny\n"
+    once = pr.splice(page, text)
+    assert once.index(pr.TITLE) < once.index(pr.BEFORE) and "## A\n\nx" in once
+    assert pr.splice(once, text) == once
+    # the script's --preatmosphere-only writes it into an existing page
+    doc = tmp_path / "reproduction.md"
+    doc.write_text(page)
+    assert reproduce_paper.main(["--preatmosphere-only", "--preatmosphere", str(src),
+                                 "--doc", str(doc)]) == 0
+    assert doc.read_text() == once
+    assert reproduce_paper.main(["--preatmosphere-only", "--preatmosphere",
+                                 str(tmp_path / "none.json"), "--doc", str(doc)]) == 1

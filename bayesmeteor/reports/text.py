@@ -182,7 +182,11 @@ def _preatmosphere_lines(sol) -> list[str]:
             f"{pre['shortfall']['bias_m_s'] / 1e3:+.4f}; table {pre.get('table_version')}, "
             f"system {pre['system']}, class {pre['meteoroid_class']}, {pre['variant']})",
             f"  uncorrected: v_init = {pre['v_init_uncorrected_km_s']:.4f} km/s"
-            + (f", V_g = {vg0:.4f} km/s" if vg0 is not None else "")]
+            + (f", V_g = {vg0:.4f} km/s" if vg0 is not None else "")] + (
+        [f"  EXTRAPOLATED: outside the table's training range in "
+         f"{', '.join(pre['outside_training'])} (not calibrated for this meteor; see Warnings)"]
+        if pre.get("outside_training") else
+        ["  inside the table's training range (calibrated on simulated meteors)"])
 
 
 def _points_block(sol) -> list[str]:

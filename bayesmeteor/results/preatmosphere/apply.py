@@ -277,6 +277,14 @@ def _stated_sigma(sol) -> float | None:
 
 # --------------------------------------------------------------------------- solutions
 
+def extrapolation_warning(corr, system: str) -> str:
+    """The headline warning of a correction whose meteor is outside the table's training."""
+    return (f"pre-atmosphere correction EXTRAPOLATED: this meteor is outside the training range "
+            f"of the table's {system!r} entry ({', '.join(corr.info['outside_training'])}); "
+            "the table was learned from simulated meteors of three systems, 14-68 km/s: the "
+            "applied dv and its sigma are not calibrated for it")
+
+
 def _features(sol, event):
     try:
         return solution_features(sol, event)
@@ -328,6 +336,8 @@ def correct_solution(solution, event=None, table="auto", *, system: str | None =
     new.v_init_sigma_m_s = math.sqrt((stated or 0.0) ** 2 + var)
     new.warnings = list(sol.warnings) + [f"pre-atmosphere correction: {w}"
                                          for w in corr.info["warnings"]]
+    if corr.info.get("outside_training"):
+        new.warnings.append(extrapolation_warning(corr, name))
     if sol.orbit is not None:
         from bayesmeteor.results.orbit import compute_orbit
 

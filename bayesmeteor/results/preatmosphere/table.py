@@ -77,7 +77,8 @@ class Correction:
     the lognormal of ``dv_atm``; ``atm_mean``, ``atm_sd`` its mean and sd; ``method_bias`` and
     ``method_var`` the method term's mean and added variance; ``mean`` (added to v_init) and
     ``sd`` (square root of the added variance). ``info``: system, class, variant, method term
-    used, reasons, extrapolation warnings."""
+    used, reasons, extrapolation warnings; ``outside_training``: the terms outside the
+    training range (empty when the meteor is inside it)."""
 
     atm_ln_mu: float
     atm_ln_sigma: float
@@ -271,10 +272,10 @@ class PreatmosphereTable:
         e = variants[variant]
         x = design(features, e["terms"])
         mu = float(np.dot(e["coef"], x))
-        warn = _range_warnings(e, e["terms"], x)
+        outside = _outside(e, e["terms"], x)
         info = {"system": system, "meteoroid_class": cls, "variant": variant,
                 "method": method, "method_term": None, "features": features.to_dict(),
-                "warnings": warn}
+                "warnings": [w for _, w in outside], "outside_training": [t for t, _ in outside]}
         corr = Correction(mu, float(e["sigma_ln"]), 0.0, 0.0, info)
         key = self.method_key(system, method)
         if method is not None and key is None:
@@ -300,7 +301,9 @@ class PreatmosphereTable:
             info["warnings"].append(f"{method} states no speed sigma: the method term assumes "
                                     f"the training median {fill:.3g} m/s")
         info["method_term"] = key
-        info["warnings"] += _range_warnings(m, m["terms"], xm)
+        outside = _outside(m, m["terms"], xm)
+        info["warnings"] += [w for _, w in outside]
+        info["outside_training"] += [t for t, _ in outside if t not in info["outside_training"]]
         xm = _clip_terms(m, m["terms"], xm)
         return Correction(mu, float(e["sigma_ln"]), float(np.dot(m["coef"], xm)), var, info)
 
@@ -321,19 +324,20 @@ def _clip_terms(entry, terms, x) -> np.ndarray:
     return x
 
 
-def _range_warnings(entry, terms, x) -> list[str]:
+def _outside(entry, terms, x) -> list[tuple[str, str]]:
+    """``(term, warning)`` of each term of ``x`` outside the entry's training range (or clip)."""
     out = []
     rng = entry.get("ranges") or {}
     clip = entry.get("clip") or {}
     for t, v in zip(terms, x):
         if t in clip and not (clip[t][0] <= v <= clip[t][1]):
-            out.append(f"feature {t} = {v:.3g} is outside the bulk of the training "
-                       f"[{clip[t][0]:.3g}, {clip[t][1]:.3g}]: held at the nearer end")
+            out.append((t, f"feature {t} = {v:.3g} is outside the bulk of the training "
+                        f"[{clip[t][0]:.3g}, {clip[t][1]:.3g}]: held at the nearer end"))
             continue
         r = rng.get(t)
         if r and not (r[0] - 1e-9 <= v <= r[1] + 1e-9):
-            out.append(f"feature {t} = {v:.3g} is outside the training range [{r[0]:.3g}, "
-                       f"{r[1]:.3g}]: the correction is extrapolated")
+            out.append((t, f"feature {t} = {v:.3g} is outside the training range "
+                        f"[{r[0]:.3g}, {r[1]:.3g}]: the correction is extrapolated"))
     return out
 
 
