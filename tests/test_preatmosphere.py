@@ -205,6 +205,48 @@ def test_fits_recover_known_models():
     assert m["z_rms"] == pytest.approx(1.0, abs=0.1)
 
 
+
+def test_method_fit_with_missing_sigmas_and_wild_decelerations():
+    """A few rows without a stated sigma no longer let the fit collapse s to 0 (each would be
+    fitted exactly): they get the median stated sigma, and so does a prediction without one.
+    A broken fit's deceleration of tens of km/s is held at the training's fences."""
+    rng = np.random.default_rng(11)
+    n = 400
+    v_avg = rng.uniform(20e3, 40e3, n)
+    decel = rng.uniform(0.0, 600.0, n)
+    feats = [Features(v_m_s=a + d, zenith_deg=30.0, begin_height_m=100e3, v_fhav_m_s=a + d,
+                      v_avg_m_s=a) for a, d in zip(v_avg, decel)]
+    sig = rng.uniform(5, 30, n)
+    y = 0.1 * decel + np.sqrt((2 * sig) ** 2 + 10 ** 2) * rng.standard_normal(n)
+    sig[:3] = np.nan                       # LoS now and then states no speed sigma
+    feats[3] = Features(v_m_s=30e3, zenith_deg=30.0, begin_height_m=100e3, v_fhav_m_s=8e3,
+                        v_avg_m_s=30e3)    # v_fhav - v_avg = -22 km/s: a failed fit
+    y[3] = 0.0
+    m = fit_method_entry(feats, y, sig, np.full(n, 100.0), ["1", "dv_atm", "decel"])
+    assert m["s_m_s"] == pytest.approx(10.0, rel=0.3) and m["k"] == pytest.approx(2.0, rel=0.1)
+    assert m["sigma_fill_m_s"] == pytest.approx(np.nanmedian(sig))
+    lo, hi = m["clip"]["decel"]
+    # 0-6 (per 100 m/s) uniform: Q1 - 3 IQR = -7.5, and the largest value 6; not -220
+    assert -8.5 < lo < -6.5 and 5.9 < hi < 6.01
+    assert m["coef"][2] == pytest.approx(10.0, abs=1.5)
+    tab = load_table("auto")
+    data = copy.deepcopy(tab.data)
+    data["systems"]["camo"]["methods"]["los"] = m
+    t2 = load_table(data)
+    f = Features(v_m_s=30e3, zenith_deg=30.0, begin_height_m=100e3, peak_abs_mag=3.0,
+                 v_fhav_m_s=8e3, v_avg_m_s=30e3)
+    c = t2.predict(f, "camo", method="los", stated_sigma_m_s=None)
+    assert c.method_var == pytest.approx((m["k"] * m["sigma_fill_m_s"]) ** 2
+                                         + m["s_m_s"] ** 2)
+    assert any("states no speed sigma" in w for w in c.info["warnings"])
+    assert "decel" in c.info["outside_training"]
+    assert abs(c.method_bias - np.dot(m["coef"], [1.0, c.atm_mean / 100.0, lo])) < 1e-6
+    bad = copy.deepcopy(data)
+    bad["systems"]["camo"]["methods"]["los"]["sigma_fill_m_s"] = -1.0
+    with pytest.raises(PreatmosphereError, match="sigma_fill_m_s"):
+        load_table(bad)
+
+
 # --------------------------------------------------------------------------- solutions
 
 def test_correct_solution(camo_gem, table):
@@ -273,6 +315,9 @@ def test_solve_option_and_report(camo_gem, table):
     assert "Pre-atmosphere correction: off" in format_report(off, ev)
     text = format_report(s1, ev)
     assert "Pre-atmosphere correction: v_init +" in text and "uncorrected: v_init" in text
+    inside = not s1.extra["preatmosphere"]["outside_training"]
+    assert ("inside the table's training range" in text) == inside
+    assert ("EXTRAPOLATED" in text) == (not inside)
     with pytest.raises(PreatmosphereError, match="preatmosphere=3"):
         resolve_option(3)
     with pytest.raises(PreatmosphereError, match="unknown"):

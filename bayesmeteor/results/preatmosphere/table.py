@@ -402,9 +402,9 @@ def fit_method_entry(features: list[Features], y_m_s, stated_sigma_m_s, dv_atm_m
     ``sigma_hat`` NaN or <= 0 (none stated) counts as 0 when no row states one (IP); else it is
     filled with the median of the stated ones (``sigma_fill_m_s``, used again for a prediction
     without a stated sigma): otherwise the likelihood is unbounded as ``s -> 0`` (a row of
-    variance ``s^2`` fitted exactly) and such a prediction would add no variance. Returns the JSON entry (``terms``, ``coef`` in m/s,
-    ``k``, ``s_m_s``, ``sigma_fill_m_s``, ``n``, ``ranges``, ``clip`` (:data:`CLIPPED_TERMS`),
-    ``z_rms``: RMS of the normalised
+    variance ``s^2`` fitted exactly) and such a prediction would add no variance. Returns the
+    JSON entry (``terms``, ``coef`` in m/s, ``k``, ``s_m_s``, ``sigma_fill_m_s``, ``n``,
+    ``ranges``, ``clip`` (:data:`CLIPPED_TERMS`), ``z_rms``: RMS of the normalised
     residuals)."""
     from scipy.optimize import minimize
 
