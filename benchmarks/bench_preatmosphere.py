@@ -1,7 +1,7 @@
 """Score the pre-atmosphere correction: V_g bias, sigma_V, lambda_V and lambda_R of los, mc and
 mpf-linear without and with ``preatmosphere="auto"``, on meteors the table was not fitted to.
 
-    nice -n 10 python benchmarks/bench_preatmosphere.py --n 12 --n-robust 8   # ~35 CPU-min
+    nice -n 10 python benchmarks/bench_preatmosphere.py    # 100 + 40 per cell, ~25 min, 1 core
     python benchmarks/bench_preatmosphere.py --n 1 --n-robust 1 --quiet       # smoke
 
 Held-out meteors (seeds not used by fit_preatmosphere.py):
@@ -22,8 +22,9 @@ uncertainty block; "before" uses its formal covariance propagated to the orbit
 (:func:`bayesmeteor.results.preatmosphere.formal_uncertainty`). Statistics are those of
 :mod:`bayesmeteor.evaluation` (``group_stats``: sigma_V = clipped RMS of dVg over the
 non-failed; ``calibrate_group``: lambda_V = RMS of dVg / sigma_Vg and lambda_R over the meteors
-the paper's calibration keeps, with 200-bootstrap 95 % intervals). The V_g bias is the mean
-error of the kept meteors with its standard error. Meteors are cached
+the paper's calibration keeps, with 200-bootstrap 95 % intervals; ``lambda_V_nonfailed``
+also drops the failures by the V_g window, which the paper's calibration keeps). The V_g bias
+is the mean error of the kept meteors with its standard error. Meteors are cached
 (benchmarks/results/preatmosphere/bench_*.jsonl: resumable; a table change needs a new
 cache). Prints a table, writes benchmarks/results/bench_preatmosphere.json, which
 benchmarks/reproduce_paper.py renders into docs/reproduction.md.
@@ -46,7 +47,7 @@ import _preatmosphere as P  # noqa: E402
 from preatmosphere_report import rows  # noqa: E402
 
 from bayesmeteor.evaluation.calibration import calibrate_group  # noqa: E402
-from bayesmeteor.evaluation.scoring import criteria_for, group_stats  # noqa: E402
+from bayesmeteor.evaluation.scoring import classify, criteria_for, group_stats  # noqa: E402
 from bayesmeteor.models.ablation_variants import AblationVariant  # noqa: E402
 from bayesmeteor.results.preatmosphere import correct_solution, load_table  # noqa: E402
 from bayesmeteor.simulate.api import simulate  # noqa: E402
@@ -124,6 +125,11 @@ def _stats(rows, system, which) -> dict:
         return {"n": 0}
     g = group_stats(errs, crit, n_boot=0)
     c = calibrate_group(cal, errs, crit, n_boot=200, seed=0)
+    # the same without the failures by the V_g window too (the paper's selection drops only
+    # radiant failures): a method's gross speed failures are counted by F, not by lambda_V
+    ok = [i for i, e in enumerate(errs) if classify(e, crit) == "ok"]
+    c_ok = calibrate_group([cal[i] for i in ok], [errs[i] for i in ok], crit, n_boot=200,
+                           seed=0)
     kept = [e for e in errs if P.kept(e, system) and e.get("dvg_km_s") is not None]
     dvg = np.array([e["dvg_km_s"] for e in kept])
     se = float(np.std(dvg, ddof=1) / math.sqrt(dvg.size)) if dvg.size > 1 else math.nan
@@ -134,7 +140,9 @@ def _stats(rows, system, which) -> dict:
             "sigma_V_km_s": g.sigma_V, "sigma_R_deg": g.sigma_R,
             "lambda_V": c["lambda_V"], "lambda_V_ci": c["lambda_V_ci"],
             "coverage_vg_68": c["coverage_vg_68"], "coverage_vg_95": c["coverage_vg_95"],
-            "lambda_R": c["lambda_R"], "lambda_R_ci": c.get("lambda_R_ci"), "n_cal": c["n_vg"]}
+            "lambda_R": c["lambda_R"], "lambda_R_ci": c.get("lambda_R_ci"), "n_cal": c["n_vg"],
+            "lambda_V_nonfailed": c_ok["lambda_V"], "lambda_V_nonfailed_ci": c_ok["lambda_V_ci"],
+            "n_cal_nonfailed": c_ok["n_vg"]}
 
 
 def summarise(records) -> dict:
@@ -163,8 +171,8 @@ def summarise(records) -> dict:
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--n", type=int, default=12, help="meteors per default cell")
-    ap.add_argument("--n-robust", type=int, default=8, help="meteors per robustness cell")
+    ap.add_argument("--n", type=int, default=100, help="meteors per default cell")
+    ap.add_argument("--n-robust", type=int, default=40, help="meteors per robustness cell")
     ap.add_argument("--mc-runs", type=int, default=20, help="accepted Monte Carlo runs")
     ap.add_argument("--table", default="auto", help="correction table (default: shipped)")
     ap.add_argument("--cache", type=Path, default=OUT / "preatmosphere")

@@ -38,9 +38,9 @@ def _bias(s: dict) -> str:
     return f"{_fmt(s.get('vg_bias_km_s'))} +- {_fmt(s.get('vg_bias_se_km_s'))}"
 
 
-def _lam(s: dict) -> str:
-    ci = s.get("lambda_V_ci") or [None, None]
-    return f"{_fmt(s.get('lambda_V'), '.2f')} [{_fmt(ci[0], '.2f')}, {_fmt(ci[1], '.2f')}]"
+def _lam(s: dict, key: str = "lambda_V") -> str:
+    ci = s.get(key + "_ci") or [None, None]
+    return f"{_fmt(s.get(key), '.2f')} [{_fmt(ci[0], '.2f')}, {_fmt(ci[1], '.2f')}]"
 
 
 def rows(results: dict, variant: str | None = None) -> list[str]:
@@ -48,8 +48,8 @@ def rows(results: dict, variant: str | None = None) -> list[str]:
     only ``variant``'s rows when given."""
     out = ["| data | system | shower | method | n kept | V_g bias km/s before -> after (+- s.e.) "
            "| sigma_V before -> after | lambda_V before -> after [95 % CI] | lambda_V no-mag "
-           "| lambda_R before -> after |",
-           "|---|---|---|---|---|---|---|---|---|---|"]
+           "| lambda_V after, non-failed | lambda_R before -> after |",
+           "|---|---|---|---|---|---|---|---|---|---|---|"]
     for key, v in results.items():
         var, s, sh, m = key.split("|")
         if variant is not None and var != variant:
@@ -60,6 +60,7 @@ def rows(results: dict, variant: str | None = None) -> list[str]:
             f"{_bias(b)} -> {_bias(a)} | "
             f"{_fmt(b.get('sigma_V_km_s'))} -> {_fmt(a.get('sigma_V_km_s'))} | "
             f"{_lam(b)} -> {_lam(a)} | {_lam(nm) if nm else '-'} | "
+            f"{_lam(a, 'lambda_V_nonfailed') if 'lambda_V_nonfailed' in a else '-'} | "
             f"{_fmt(b.get('lambda_R'), '.2f')} -> {_fmt(a.get('lambda_R'), '.2f')} |")
     return out
 
@@ -73,12 +74,15 @@ def target_summary(results: dict, variant: str = "default") -> dict:
         if var != variant:
             continue
         a, b = v.get("after", {}), v.get("before", {})
-        e = out.setdefault(m, {"cells": 0, "after_ok": 0, "after_ci_ok": 0, "before_ok": 0})
+        e = out.setdefault(m, {"cells": 0, "after_ok": 0, "after_ci_ok": 0, "before_ok": 0,
+                               "after_nonfailed_ok": 0})
         e["cells"] += 1
         lam, ci = a.get("lambda_V"), a.get("lambda_V_ci") or [None, None]
         e["after_ok"] += int(lam is not None and lam <= TARGET)
         e["after_ci_ok"] += int(ci[0] is not None and ci[0] <= TARGET)
         e["before_ok"] += int(b.get("lambda_V") is not None and b["lambda_V"] <= TARGET)
+        nf = a.get("lambda_V_nonfailed")
+        e["after_nonfailed_ok"] += int(nf is not None and nf <= TARGET)
     return out
 
 
@@ -105,11 +109,15 @@ def section(path: Path | str | None = None) -> tuple[str, dict]:
          "dV_g / sigma_Vg (1 = honest), lambda_R the radiant's inflation factor, both over "
          "the meteors the paper's calibration keeps, with 200-bootstrap 95 % intervals. "
          "\"no-mag\": the same solutions corrected without the magnitude term "
-         "(`use_magnitude=False`, what an event without magnitudes gets). n kept is far below "
-         "the issue's 100 per cell: the intervals say how much that matters.", ""]
+         "(`use_magnitude=False`, what an event without magnitudes gets). \"non-failed\": "
+         "lambda_V without the meteors that fail by the V_g window too (5/1/0.5 km/s; the "
+         "paper's selection drops only radiant failures, so a method's gross speed failures "
+         "stay in lambda_V). n kept: meteors inside the convergence cut and the radiant window "
+         "(of n simulated per cell).", ""]
     L.append(f"Target lambda_V <= {TARGET} (simulator defaults, cells per method): " + "; ".join(
         f"{m}: {e['after_ok']}/{e['cells']} corrected ({e['after_ci_ok']}/{e['cells']} "
-        f"within the 95 % interval), {e['before_ok']}/{e['cells']} uncorrected"
+        f"within the 95 % interval, {e['after_nonfailed_ok']}/{e['cells']} without the V_g "
+        f"failures), {e['before_ok']}/{e['cells']} uncorrected"
         for m, e in summ.items()) + ".")
     L += ["", "### Simulator defaults", ""] + rows(res, "default")
     others = [v for v in VARIANT_TEXT if v != "default"

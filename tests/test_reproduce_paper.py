@@ -68,7 +68,8 @@ def _bench_json(path):
     def stats(lam, ci, bias, n=12):
         return {"n": n, "n_kept": n, "vg_bias_km_s": bias, "vg_bias_se_km_s": 0.01,
                 "sigma_V_km_s": abs(bias) + 0.02, "lambda_V": lam, "lambda_V_ci": ci,
-                "lambda_R": 1.1}
+                "lambda_R": 1.1, "lambda_V_nonfailed": min(lam, 1.3),
+                "lambda_V_nonfailed_ci": [0.9, 1.5]}
 
     res = {"default|camo|DRA|los": {"before": stats(9.0, [6.0, 12.0], -0.15),
                                     "after": stats(1.2, [0.9, 1.6], 0.004),
@@ -92,11 +93,12 @@ def test_preatmosphere_section_renders_and_splices(tmp_path):
     assert text.startswith(pr.TITLE)
     # counts against the target: camo los passes, allsky mc does not (its interval reaches 1.5)
     assert numbers["summary"]["los"] == {"cells": 1, "after_ok": 1, "after_ci_ok": 1,
-                                         "before_ok": 0}
+                                         "before_ok": 0, "after_nonfailed_ok": 1}
     assert numbers["summary"]["mc"] == {"cells": 1, "after_ok": 0, "after_ci_ok": 1,
-                                        "before_ok": 0}
+                                        "before_ok": 0, "after_nonfailed_ok": 1}
     assert "| default | camo | DRA | los | 12 -> 12 | -0.150 +- 0.010 -> 0.004 +- 0.010 |" in text
-    assert "9.00 [6.00, 12.00] -> 1.20 [0.90, 1.60] | 1.40 [1.00, 1.90] |" in text
+    assert "9.00 [6.00, 12.00] -> 1.20 [0.90, 1.60] | 1.40 [1.00, 1.90] | 1.20 [0.90, 1.50] |" \
+        in text
     assert "**fragmenting**" in text and "| fragmenting | camo | DRA | los |" in text
     assert pr.section(tmp_path / "missing.json") == ("", {})
     # into a page: before the differences heading; a second splice replaces, not duplicates
