@@ -120,7 +120,10 @@ def _stats(rows, system, which) -> dict:
         if not x or "error" in x:
             continue
         errs.append(x["errors"])
-        cal.append(x["calibration"])
+        c = x["calibration"]
+        if c and c.get("vg_ci95_km_s") and None in c["vg_ci95_km_s"]:
+            c = dict(c, vg_ci95_km_s=None)   # NaN ends, stored as null by the cache
+        cal.append(c)
     if not errs:
         return {"n": 0}
     g = group_stats(errs, crit, n_boot=0)

@@ -124,7 +124,13 @@ def section(path: Path | str | None = None) -> tuple[str, dict]:
               and any(k.startswith(v + "|") for k in res)]
     if others:
         L += ["", "### Data made with other assumptions (not tuned to)", "",
-              "; ".join(f"**{v}**: {VARIANT_TEXT[v]}" for v in others) + ".", ""]
+              "; ".join(f"**{v}**: {VARIANT_TEXT[v]}" for v in others) + ".", "",
+              f"Corrected lambda_V <= {TARGET} (cells per method, all / without the V_g "
+              "failures): " + "; ".join(
+                  f"{v}: " + ", ".join(f"{m} {e['after_ok']}/{e['cells']} "
+                                       f"({e['after_nonfailed_ok']}/{e['cells']})"
+                                       for m, e in target_summary(res, v).items())
+                  for v in others) + ".", ""]
         for v in others:
             L += rows(res, v)[(0 if v == others[0] else 2):]
     return "\n".join(L) + "\n", {"summary": summ, "source": str(path)}
