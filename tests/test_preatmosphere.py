@@ -439,3 +439,17 @@ def test_bayes_solution_corrects_its_posterior(camo_gem, table):
         float(np.median(post["vg"].values)))
     assert c.uncertainty["vg_km_s"]["median"] > bay.uncertainty["vg_km_s"]["median"]
     assert c.uncertainty["preatmosphere"]["dv_m_s"] == c.extra["preatmosphere"]["dv_m_s"]
+
+
+def test_real_fireball_is_flagged_outside_the_training():
+    """The bundled Winchcombe fireball (V_g 7.5 km/s, five cameras) is outside the table's
+    training: the correction says so in the warnings and the report, never silently."""
+    from bayesmeteor.examples import example_path
+
+    with pytest.warns(UserWarning):
+        ev = bm.read_event(example_path("winchcombe"))
+    sol = bm.solve(ev, "los", preatmosphere="auto")
+    pre = sol.extra["preatmosphere"]
+    assert "ln_v" in pre["outside_training"] and pre["system"] == "allsky"
+    assert any(w.startswith("pre-atmosphere correction EXTRAPOLATED") for w in sol.warnings)
+    assert "EXTRAPOLATED: outside the table's training range in ln_v" in format_report(sol, ev)
