@@ -20,8 +20,8 @@ run resumes):
    keeps (convergence cut, radiant inside the failure window).
 3. **Held-out checks (truth only)**, written into the table's ``validation``: fresh seeds with
    the simulator's defaults (MSIS at the event's hour, the real showers), an exponential
-   atmosphere (H = 6 km), a luminous efficiency proportional to the speed, and constant ones
-   at the ends of the training range (0.25 and 4 x 0.7 %): mean and sd of the
+   atmosphere (H = 6 km), a luminous efficiency proportional to the speed, constant ones
+   at the ends of the training range (0.25 and 4 x 0.7 %) and a fragmenting body: mean and sd of the
    normalised residual ``(ln dv - mu) / s`` of the ``any`` entries (0 and 1 if the scatter
    covers them).
 
@@ -47,6 +47,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 import _preatmosphere as P  # noqa: E402
 
 from bayesmeteor._version import __version__  # noqa: E402
+from bayesmeteor.models.ablation_variants import AblationVariant  # noqa: E402
 from bayesmeteor.results.preatmosphere import Features  # noqa: E402
 from bayesmeteor.results.preatmosphere.table import (  # noqa: E402
     TABLE_FORMAT,
@@ -71,10 +72,13 @@ METHOD_TERMS = ["1", "dv_atm", "decel"]
 log-likelihood by 10-130 (camo mpf-linear: 459 -> 327) over ["1", "dv_atm"] alone."""
 TRAIN_ATMOS = ("polynomial",) + tuple(P.msis_name(d, f) for d, f in P.MSIS_VARIANTS)
 HELD_OUT = {"default": {}, "exponential": {"atm": "exponential"}, "lum_speed": {"lum": "speed"},
-            "lum_x0.25": {"lum": 0.25}, "lum_x4": {"lum": 4.0}}
+            "lum_x0.25": {"lum": 0.25}, "lum_x4": {"lum": 4.0},
+            "fragmenting": {"sim": {"ablation_model": AblationVariant(split_mass_loss=0.3,
+                                                                      split_fraction=0.7)}}}
 """Held-out checks: the simulator's defaults, an exponential atmosphere, a luminous efficiency
 proportional to the speed (0.7 % x v_inf / 30 km/s: 0.55 % for Draconids, 1.4 % for Perseids),
-and the two ends of the training range of constant luminous efficiencies."""
+the two ends of the training range of constant luminous efficiencies, and a fragmenting body
+(70/30 split after 30 % mass loss; the camera sees the light-weighted centroid)."""
 SEED_TRUTH, SEED_SOLVE, SEED_HELD = 141_000, 142_000, 143_000
 
 OUT_DEFAULT = (Path(__file__).resolve().parents[1] / "bayesmeteor" / "data" / "preatmosphere"
@@ -254,7 +258,8 @@ def held_out(cache: P.Cache, n: int, atmos: dict, table: PreatmosphereTable) -> 
                     if lum == "speed":
                         lum = P.v_inf_km_s(get_shower(code).vg_km_s) / 30.0
                     try:
-                        evs = _sim(s, code, None, atm, lum, n, SEED_HELD + 10 * si + ci)
+                        evs = _sim(s, code, None, atm, lum, n, SEED_HELD + 10 * si + ci,
+                                   **var.get("sim", {}))
                         rows = [P.truth_record(e, system=s, cls=code) for e in evs]
                     except Exception as exc:  # noqa: BLE001
                         rows = []
