@@ -442,7 +442,7 @@ def test_bayes_solution_corrects_its_posterior(camo_gem, table):
 
 
 def test_real_fireball_is_flagged_outside_the_training():
-    """The bundled Winchcombe fireball (V_g 7.5 km/s, five cameras) is outside the table's
+    """The bundled Winchcombe fireball (LoS V_g 8.2 km/s, five cameras) is outside the table's
     training: the correction says so in the warnings and the report, never silently."""
     from bayesmeteor.examples import example_path
 
