@@ -13,7 +13,7 @@ import xarray as xr
 
 import bayesmeteor as bm
 from bayesmeteor.observations.event import Event, Station
-from bayesmeteor.reports.text import format_report
+from bayesmeteor.reports.text import format_report, summary_line
 from bayesmeteor.results.orbit import compute_orbits
 from bayesmeteor.results.preatmosphere import (
     Features,
@@ -453,3 +453,5 @@ def test_real_fireball_is_flagged_outside_the_training():
     assert "ln_v" in pre["outside_training"] and pre["system"] == "allsky"
     assert any(w.startswith("pre-atmosphere correction EXTRAPOLATED") for w in sol.warnings)
     assert "EXTRAPOLATED: outside the table's training range in ln_v" in format_report(sol, ev)
+    assert summary_line(sol).endswith(f"[pre-atmosphere {pre['dv_m_s'] / 1e3:+.3f} km/s, "
+                                      "EXTRAPOLATED]")

@@ -378,5 +378,9 @@ def summary_line(solution) -> str:
         rad = f"RA_app {s.ra_app_deg:8.4f} Dec_app {s.dec_app_deg:+8.4f} deg  Vg    -  "
         orb = f"no orbit ({s.orbit_error})"
     warn = "  [offset on bound]" if s.any_offset_on_bound else ""
+    pre = (s.extra or {}).get("preatmosphere") if isinstance(s.extra, dict) else None
+    if pre:
+        warn += (f"  [pre-atmosphere {pre['dv_m_s'] / 1e3:+.3f} km/s"
+                 + (", EXTRAPOLATED]" if pre.get("outside_training") else "]"))
     return (f"{s.method:<14} {rad} km/s  v_init {s.v_init_m_s / 1e3:7.3f} km/s  "
             f"{orb}{warn}")
