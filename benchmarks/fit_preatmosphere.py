@@ -295,7 +295,7 @@ def _system_info(name: str) -> dict:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--n-truth", type=int, default=2, help="meteors per truth cell")
-    ap.add_argument("--n-solve", type=int, default=6, help="solved meteors per "
+    ap.add_argument("--n-solve", type=int, default=18, help="solved meteors per "
                     "system x class x speed")
     ap.add_argument("--n-held", type=int, default=40, help="meteors per held-out cell")
     ap.add_argument("--out", type=Path, default=OUT_DEFAULT)
