@@ -20,12 +20,13 @@ run resumes):
    keeps (convergence cut, radiant inside the failure window).
 3. **Held-out checks (truth only)**, written into the table's ``validation``: fresh seeds with
    the simulator's defaults (MSIS at the event's hour, the real showers), an exponential
-   atmosphere (H = 6 km), a luminous efficiency proportional to the speed, and constant ones
-   at the ends of the training range (0.25 and 4 x 0.7 %): mean and sd of the
+   atmosphere (H = 6 km), a luminous efficiency proportional to the speed, constant ones
+   at the ends of the training range (0.25 and 4 x 0.7 %) and a fragmenting body: mean and sd of the
    normalised residual ``(ln dv - mu) / s`` of the ``any`` entries (0 and 1 if the scatter
    covers them).
 
-The simulator has no fragmentation, so a fragmenting body is not among the checks.
+A fragmenting body, luminous efficiencies outside the training range and clock errors are
+checked on solved meteors by benchmarks/bench_preatmosphere.py.
 """
 
 from __future__ import annotations
@@ -46,6 +47,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 import _preatmosphere as P  # noqa: E402
 
 from bayesmeteor._version import __version__  # noqa: E402
+from bayesmeteor.models.ablation_variants import AblationVariant  # noqa: E402
 from bayesmeteor.results.preatmosphere import Features  # noqa: E402
 from bayesmeteor.results.preatmosphere.table import (  # noqa: E402
     TABLE_FORMAT,
@@ -70,10 +72,13 @@ METHOD_TERMS = ["1", "dv_atm", "decel"]
 log-likelihood by 10-130 (camo mpf-linear: 459 -> 327) over ["1", "dv_atm"] alone."""
 TRAIN_ATMOS = ("polynomial",) + tuple(P.msis_name(d, f) for d, f in P.MSIS_VARIANTS)
 HELD_OUT = {"default": {}, "exponential": {"atm": "exponential"}, "lum_speed": {"lum": "speed"},
-            "lum_x0.25": {"lum": 0.25}, "lum_x4": {"lum": 4.0}}
+            "lum_x0.25": {"lum": 0.25}, "lum_x4": {"lum": 4.0},
+            "fragmenting": {"sim": {"ablation_model": AblationVariant(split_mass_loss=0.3,
+                                                                      split_fraction=0.7)}}}
 """Held-out checks: the simulator's defaults, an exponential atmosphere, a luminous efficiency
 proportional to the speed (0.7 % x v_inf / 30 km/s: 0.55 % for Draconids, 1.4 % for Perseids),
-and the two ends of the training range of constant luminous efficiencies."""
+the two ends of the training range of constant luminous efficiencies, and a fragmenting body
+(70/30 split after 30 % mass loss; the camera sees the light-weighted centroid)."""
 SEED_TRUTH, SEED_SOLVE, SEED_HELD = 141_000, 142_000, 143_000
 
 OUT_DEFAULT = (Path(__file__).resolve().parents[1] / "bayesmeteor" / "data" / "preatmosphere"
@@ -219,6 +224,7 @@ def _cv_method(feats, y, sig, dva, folds=5) -> float:
     """5-fold cross-validated RMS of (y - prediction) / sqrt(k^2 sigma^2 + s^2): the
     lambda_V-like figure of the method term on meteors it was not fitted to."""
     from bayesmeteor.results.preatmosphere.features import design
+    from bayesmeteor.results.preatmosphere.table import _clip_terms
 
     z = []
     idx = np.arange(len(y))
@@ -229,8 +235,9 @@ def _cv_method(feats, y, sig, dva, folds=5) -> float:
                              [v for v, t in zip(sig, test) if not t],
                              [v for v, t in zip(dva, test) if not t], METHOD_TERMS)
         for i in idx[test]:
-            x = design(feats[i], METHOD_TERMS, {"dv_atm_m_s": dva[i]})
-            sd = 0.0 if not np.isfinite(sig[i]) else sig[i]
+            x = _clip_terms(e, METHOD_TERMS, design(feats[i], METHOD_TERMS,
+                                                    {"dv_atm_m_s": dva[i]}))
+            sd = sig[i] if np.isfinite(sig[i]) and sig[i] > 0 else (e["sigma_fill_m_s"] or 0.0)
             z.append((y[i] - float(np.dot(e["coef"], x)))
                      / math.sqrt((e["k"] * sd) ** 2 + e["s_m_s"] ** 2))
     return float(np.sqrt(np.mean(np.square(z))))
@@ -251,7 +258,8 @@ def held_out(cache: P.Cache, n: int, atmos: dict, table: PreatmosphereTable) -> 
                     if lum == "speed":
                         lum = P.v_inf_km_s(get_shower(code).vg_km_s) / 30.0
                     try:
-                        evs = _sim(s, code, None, atm, lum, n, SEED_HELD + 10 * si + ci)
+                        evs = _sim(s, code, None, atm, lum, n, SEED_HELD + 10 * si + ci,
+                                   **var.get("sim", {}))
                         rows = [P.truth_record(e, system=s, cls=code) for e in evs]
                     except Exception as exc:  # noqa: BLE001
                         rows = []
@@ -287,7 +295,7 @@ def _system_info(name: str) -> dict:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--n-truth", type=int, default=2, help="meteors per truth cell")
-    ap.add_argument("--n-solve", type=int, default=6, help="solved meteors per "
+    ap.add_argument("--n-solve", type=int, default=18, help="solved meteors per "
                     "system x class x speed")
     ap.add_argument("--n-held", type=int, default=40, help="meteors per held-out cell")
     ap.add_argument("--out", type=Path, default=OUT_DEFAULT)

@@ -182,7 +182,11 @@ def _preatmosphere_lines(sol) -> list[str]:
             f"{pre['shortfall']['bias_m_s'] / 1e3:+.4f}; table {pre.get('table_version')}, "
             f"system {pre['system']}, class {pre['meteoroid_class']}, {pre['variant']})",
             f"  uncorrected: v_init = {pre['v_init_uncorrected_km_s']:.4f} km/s"
-            + (f", V_g = {vg0:.4f} km/s" if vg0 is not None else "")]
+            + (f", V_g = {vg0:.4f} km/s" if vg0 is not None else "")] + (
+        [f"  EXTRAPOLATED: outside the table's training range in "
+         f"{', '.join(pre['outside_training'])} (not calibrated for this meteor; see Warnings)"]
+        if pre.get("outside_training") else
+        ["  inside the table's training range (calibrated on simulated meteors)"])
 
 
 def _points_block(sol) -> list[str]:
@@ -374,5 +378,9 @@ def summary_line(solution) -> str:
         rad = f"RA_app {s.ra_app_deg:8.4f} Dec_app {s.dec_app_deg:+8.4f} deg  Vg    -  "
         orb = f"no orbit ({s.orbit_error})"
     warn = "  [offset on bound]" if s.any_offset_on_bound else ""
+    pre = (s.extra or {}).get("preatmosphere") if isinstance(s.extra, dict) else None
+    if pre:
+        warn += (f"  [pre-atmosphere {pre['dv_m_s'] / 1e3:+.3f} km/s"
+                 + (", EXTRAPOLATED]" if pre.get("outside_training") else "]"))
     return (f"{s.method:<14} {rad} km/s  v_init {s.v_init_m_s / 1e3:7.3f} km/s  "
             f"{orb}{warn}")
