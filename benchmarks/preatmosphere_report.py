@@ -14,7 +14,10 @@ import math
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
-DEFAULT_JSON = HERE / "results" / "bench_preatmosphere.json"
+_FRESH = HERE / "results" / "bench_preatmosphere.json"
+_SHIPPED = HERE.parent / "docs" / "figures" / "bench_preatmosphere.json"
+DEFAULT_JSON = _FRESH if _FRESH.exists() else _SHIPPED
+"""A fresh benchmark run if there is one, else the committed copy of the run on the page."""
 TITLE = "## Pre-atmosphere correction (issue 14, part 2)"
 BEFORE = "## Differences larger than the statistical error"
 """The section goes before this heading when the page has no pre-atmosphere section yet."""

@@ -18,11 +18,11 @@ from bayesmeteor.inference.compare import (
     DEFAULT_MODELS,
     comparable_models,
     compare_datatrees,
-    compare_models,
     format_comparison,
     model_average,
 )
 from bayesmeteor.inference.likelihoods.base import LOS_2D, POINTWISE_VAR
+from bayesmeteor.inference.sample import compare_models
 from bayesmeteor.inference.sampling import from_netcdf, to_netcdf
 
 from .exact import exact_event

@@ -1,9 +1,10 @@
 """Model comparison of an event's posteriors by PSIS-LOO, and the model-averaged radiant and V_g.
 
-:func:`compare_models` samples the posterior of every model asked for (``bayesmeteor.sample``;
-by default :data:`DEFAULT_MODELS`: ``mpf-const``, ``mpf-linear``, ``mpf-exp``, ``flexible``;
-the ``ablation`` model, ~10x slower, only when asked for; :func:`comparable_models` lists every
-registered model that can enter), then :func:`compare_datatrees` compares them:
+:func:`bayesmeteor.inference.sample.compare_models` samples the posterior of every model asked
+for (``bayesmeteor.sample``; by default :data:`DEFAULT_MODELS`: ``mpf-const``, ``mpf-linear``,
+``mpf-exp``, ``flexible``; the ``ablation`` model, ~10x slower, only when asked for;
+:func:`comparable_models` lists every registered model that can enter), then
+:func:`compare_datatrees` compares them:
 
 1. PSIS-LOO (``arviz.loo``) of each model on the ``astrometry`` variable of its DataTree's
    ``log_likelihood`` group: the log density of each measured point's line of sight (both
@@ -54,7 +55,7 @@ from bayesmeteor.errors import ValidationError
 from bayesmeteor.inference.likelihoods.base import LOS_2D, POINTWISE_VAR
 from bayesmeteor.methods import EVENT_MODELS, get_model_class
 
-__all__ = ["compare_models", "compare_datatrees", "ModelComparison", "loo_of",
+__all__ = ["compare_datatrees", "ModelComparison", "loo_of",
            "format_comparison",
            "model_average", "comparable_models", "selection_datatree", "DEFAULT_MODELS",
            "AVERAGED", "WEIGHT_METHODS"]
@@ -292,67 +293,6 @@ def compare_datatrees(trees: dict, *, method: str = "stacking", seed=None,
     avg = model_average(trees, weights, np.random.default_rng(ss), n_average)
     return ModelComparison(table, weights, method, best, avg, points, left_out, warns,
                            dict(trees), loos)
-
-
-def _route(names, options):
-    """Per model: the options meant for it (those only other compared models know go to
-    them alone)."""
-    from bayesmeteor.inference.sample import BUILD_OPTIONS, SAMPLER_OPTIONS
-
-    known = {n: set(getattr(get_model_class(n), "OPTIONS", {})) for n in names}
-    every = set().union(*known.values())
-    out = {}
-    for n in names:
-        out[n] = {k: v for k, v in options.items()
-                  if k in known[n] or k in SAMPLER_OPTIONS or k in BUILD_OPTIONS
-                  or k not in every}
-    return out
-
-
-def compare_models(event, models=None, seed=None, *, method: str = "stacking",
-                   model_options: dict | None = None, n_average: int | None = None,
-                   **options) -> ModelComparison:
-    """Sample ``event`` under every model of ``models`` (default :data:`DEFAULT_MODELS`)
-    and compare them (:func:`compare_datatrees`; module docstring).
-
-    ``seed`` (int, SeedSequence or None) seeds everything: one child per model (in the order
-    given) and one for the model average. ``options`` go to every model's
-    :func:`bayesmeteor.sample` (a model option that only some of the models know goes to
-    those); ``model_options`` ``{model: {option: value}}`` to one model. The point solution
-    of a classical method shared by several models (``mpf-linear`` for ``mpf-linear`` and
-    ``flexible``) is computed once."""
-    from bayesmeteor.inference.sample import _split, sample
-
-    names = list(models) if models is not None else list(DEFAULT_MODELS)
-    names = [str(n).strip().lower() for n in names]
-    if len(set(names)) != len(names):
-        raise ValidationError(f"models {names}: each model once")
-    for n in names:
-        if n not in EVENT_MODELS:
-            raise ValidationError(f"unknown event model {n!r}; registered: {EVENT_MODELS}")
-    extra = dict(model_options or {})
-    bad = sorted(set(extra) - set(names))
-    if bad:
-        raise ValidationError(f"model_options for models not compared: {bad}")
-    ss = seed if isinstance(seed, np.random.SeedSequence) else np.random.SeedSequence(
-        None if seed is None else int(seed))
-    children = ss.spawn(len(names) + 1)
-    routed = _route(names, options)
-    points: dict = {}
-    trees = {}
-    for n, child in zip(names, children):
-        cls = get_model_class(n)
-        opts = routed[n] | dict(extra.get(n, {}))
-        opts.setdefault("pointwise", True)
-        if not opts["pointwise"]:
-            raise ValidationError("compare_models needs the pointwise log-likelihood "
-                                  "(pointwise=False given)")
-        solver = _split(cls, opts)[3]
-        key = (cls.point_method_name(), json.dumps(solver, sort_keys=True, default=str))
-        if key not in points:
-            points[key] = cls.compute_point(event, solver)
-        trees[n] = sample(event, n, seed=child, point=points[key], **opts)
-    return compare_datatrees(trees, method=method, seed=children[-1], n_average=n_average)
 
 
 def selection_datatree(comparison: ModelComparison) -> xr.DataTree:

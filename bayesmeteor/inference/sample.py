@@ -43,11 +43,19 @@ import warnings
 import numpy as np
 
 from bayesmeteor.errors import ValidationError
+from bayesmeteor.inference.compare import (
+    DEFAULT_MODELS,
+    ModelComparison,
+    compare_datatrees,
+    format_comparison,
+    selection_datatree,
+)
 from bayesmeteor.inference.priors import PriorSet, Uniform
 from bayesmeteor.methods import EVENT_MODELS, get_model_class
 
 __all__ = ["sample", "build_model", "posterior_summary", "posterior_warnings", "summary_text",
-           "PosteriorWarning", "SAMPLER_OPTIONS", "RAY_MODELS", "solve_bayes"]
+           "PosteriorWarning", "SAMPLER_OPTIONS", "RAY_MODELS", "solve_bayes",
+           "compare_models"]
 
 DERIVED_SPAWN_KEY = 0xBA7E5
 AUTO = "auto"
@@ -138,7 +146,7 @@ def sample(event, model: str = "mpf-linear", seed=None, *, priors=None, point=No
     ``model="auto"``: the posteriors of the candidate kinematic models (``auto_models``,
     default :data:`~bayesmeteor.inference.compare.DEFAULT_MODELS`: ``mpf-const``,
     ``mpf-linear``, ``mpf-exp``, ``flexible``; add ``"ablation"`` to it), compared by PSIS-LOO
-    (:func:`~bayesmeteor.inference.compare.compare_models`, weights ``auto_method``, default
+    (:func:`compare_models`, weights ``auto_method``, default
     ``"stacking"``); returns the DataTree of the model with the largest weight with the
     comparison in its attributes (``model_selection``, ``selected_model``, ``model_weights``)
     and the model-averaged ``ra_g, dec_g, vg, v_init`` draws in its ``model_average`` group
@@ -150,8 +158,6 @@ def sample(event, model: str = "mpf-linear", seed=None, *, priors=None, point=No
         if priors is not None or point is not None or return_model:
             raise ValidationError("sample(model='auto'): priors=, point= and return_model= "
                                   "belong to one model; use compare_models(model_options=...)")
-        from bayesmeteor.inference.compare import compare_models, selection_datatree
-
         models = options.pop("auto_models", None)
         method = options.pop("auto_method", "stacking")
         cmp = compare_models(event, models, seed, method=method, **options)
@@ -181,6 +187,66 @@ def sample(event, model: str = "mpf-linear", seed=None, *, priors=None, point=No
     for w in warns:
         warnings.warn(w, PosteriorWarning, stacklevel=2)
     return (dt, m) if return_model else dt
+
+
+def _route(names, options):
+    """Per model: the options meant for it (those only other compared models know go to
+    them alone)."""
+    known = {n: set(getattr(get_model_class(n), "OPTIONS", {})) for n in names}
+    every = set().union(*known.values())
+    out = {}
+    for n in names:
+        out[n] = {k: v for k, v in options.items()
+                  if k in known[n] or k in SAMPLER_OPTIONS or k in BUILD_OPTIONS
+                  or k not in every}
+    return out
+
+
+def compare_models(event, models=None, seed=None, *, method: str = "stacking",
+                   model_options: dict | None = None, n_average: int | None = None,
+                   **options) -> ModelComparison:
+    """Sample ``event`` under every model of ``models`` (default
+    :data:`~bayesmeteor.inference.compare.DEFAULT_MODELS`) and compare them
+    (:func:`~bayesmeteor.inference.compare.compare_datatrees`; the module docstring of
+    :mod:`bayesmeteor.inference.compare`).
+
+    ``seed`` (int, SeedSequence or None) seeds everything: one child per model (in the order
+    given) and one for the model average. ``options`` go to every model's
+    :func:`bayesmeteor.sample` (a model option that only some of the models know goes to
+    those); ``model_options`` ``{model: {option: value}}`` to one model. The point solution
+    of a classical method shared by several models (``mpf-linear`` for ``mpf-linear`` and
+    ``flexible``) is computed once."""
+    names = list(models) if models is not None else list(DEFAULT_MODELS)
+    names = [str(n).strip().lower() for n in names]
+    if len(set(names)) != len(names):
+        raise ValidationError(f"models {names}: each model once")
+    for n in names:
+        if n not in EVENT_MODELS:
+            raise ValidationError(f"unknown event model {n!r}; registered: {EVENT_MODELS}")
+    extra = dict(model_options or {})
+    bad = sorted(set(extra) - set(names))
+    if bad:
+        raise ValidationError(f"model_options for models not compared: {bad}")
+    ss = seed if isinstance(seed, np.random.SeedSequence) else np.random.SeedSequence(
+        None if seed is None else int(seed))
+    children = ss.spawn(len(names) + 1)
+    routed = _route(names, options)
+    points: dict = {}
+    trees = {}
+    for n, child in zip(names, children):
+        cls = get_model_class(n)
+        opts = routed[n] | dict(extra.get(n, {}))
+        opts.setdefault("pointwise", True)
+        if not opts["pointwise"]:
+            raise ValidationError("compare_models needs the pointwise log-likelihood "
+                                  "(pointwise=False given)")
+        solver = _split(cls, opts)[3]
+        key = (cls.point_method_name(), json.dumps(solver, sort_keys=True, default=str))
+        if key not in points:
+            points[key] = cls.compute_point(event, solver)
+        trees[n] = sample(event, n, seed=child, point=points[key], **opts)
+    return compare_datatrees(trees, method=method, seed=children[-1], n_average=n_average)
+
 
 
 # --------------------------------------------------------------------------- summaries
@@ -304,8 +370,6 @@ def summary_text(dt) -> str:
     for w in json.loads(dt.attrs.get("warnings", "[]") or "[]"):
         lines.append(f"WARNING: {w}")
     if dt.attrs.get("model_selection"):      # sample(model="auto")
-        from bayesmeteor.inference.compare import format_comparison
-
         lines.append(format_comparison(json.loads(dt.attrs["model_selection"])))
     return "\n".join(lines)
 

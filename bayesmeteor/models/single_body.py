@@ -12,7 +12,7 @@ equations:
 * the likelihood's, along a straight line (below; :func:`integrate_line`, scalar code for
   speed: 29 steps and ~20 us for a CAMO Draconid from 180 km to its last frame);
 * the simulator's full state ``(s, h, v_h, v_v, m, T)`` with its rates
-  :func:`bayesmeteor.models.ablation._rates` (Knudsen-Langmuir or constant sigma, the heat
+  :func:`bayesmeteor.models.ablation_rates.rates` (Knudsen-Langmuir or constant sigma, the heat
   balance, gravity and curvature): ``AblationSettings(integrator="dopri5")`` makes
   :func:`~bayesmeteor.models.ablation.simulate_ablation` use :func:`integrate_polar` instead
   of the fixed-step RK4 (same output grid, same termination rules; it agrees with RK4 to
@@ -60,7 +60,7 @@ import math
 import numpy as np
 from numba import njit
 
-from bayesmeteor.models.ablation import _rates
+from bayesmeteor.models.ablation_rates import rates as _rates
 from bayesmeteor.models.atmosphere import table_log_density
 
 __all__ = ["NQ", "ONSET_STEEPNESS", "LINE_ATOL", "FAR_FACTOR", "line_rates", "line_height",
@@ -400,7 +400,7 @@ def eval_line(table, n, tau, out):
 # ---- the simulator's state with adaptive steps ---------------------------------------------
 @njit(cache=True)
 def integrate_polar(y0, p, dt, h0, dh, coeffs, lims, max_steps, cap, rtol, atol):
-    """The simulator's equations (:func:`bayesmeteor.models.ablation._rates`, state ``(s, h,
+    """The simulator's equations (:func:`bayesmeteor.models.ablation_rates.rates`, state ``(s, h,
     v_h, v_v, m, T)``) with adaptive Dormand-Prince steps, recorded on the grid ``t_k = k dt``
     by the dense output; the rows, columns and termination rules of
     :func:`bayesmeteor.models.ablation._integrate` (checked at every row). ``max_steps`` bounds

@@ -105,7 +105,12 @@ import numpy as np
 
 from bayesmeteor.errors import ValidationError
 from bayesmeteor.inference.likelihoods import ablation_kernel as K
+from bayesmeteor.inference.likelihoods import ablation_priors as P
 from bayesmeteor.inference.likelihoods.ablation_pointwise import ablation_pointwise_packed_many
+from bayesmeteor.inference.likelihoods.ablation_start import (
+    inconsistent_mag_stations,
+    start_point,
+)
 from bayesmeteor.inference.likelihoods.base import LOS_2D, POINTWISE_VAR
 from bayesmeteor.inference.likelihoods.derived import geometry_warnings, orbit_quantities
 from bayesmeteor.inference.likelihoods.geometric import (
@@ -147,14 +152,8 @@ Perseid that loses half its mass needs ~140 steps per pass at 1e-6 m, close to t
 NOISE_ATOL_FRACTION = 1e-3
 """Length tolerance of the sampled likelihood's integration relative to the smallest station
 noise in metres (:meth:`AblationModel.sampling_atol`)."""
-_LN_TAU0, _SIG_LN_TAU = math.log(0.007), 1.0
-_LN_GA0, _SIG_LN_GA = math.log(1.21), 0.35
-_RHO_RANGE = (100.0, 8000.0)
-_M_RANGE = (1e-10, 1e4)
-_SIGMA_RANGE = (1e-9, 1e-6)
 _PHYS = ("v_mid", "ln_m", "ln_rho", "ln_gamma_a", "ln_sigma_ref", "h_onset")
 _PHYS_UNITS = ("m/s", "log(kg)", "log(kg/m^3)", "log(1)", "log(s^2/m^2)", "m")
-_H_ONSET_RANGE = (60.0e3, 200.0e3)
 
 ABLATION_DERIVED_UNITS = {
     "ra_g": "deg", "dec_g": "deg", "vg": "km/s", "v_init": "km/s", "ra_app": "deg",
@@ -346,8 +345,8 @@ class AblationModel(RayModel):
         self.onset_sd_m = float(onset_sd_m)
         self.h_begin = float(sol.begin["height_m"])
         self.onset_m = self.h_begin if onset_m is None else float(onset_m)
-        if not (_H_ONSET_RANGE[0] <= self.onset_m <= _H_ONSET_RANGE[1]):
-            raise ValidationError(f"onset_m = {onset_m!r} must be within {_H_ONSET_RANGE} m")
+        if not (P.H_ONSET_RANGE[0] <= self.onset_m <= P.H_ONSET_RANGE[1]):
+            raise ValidationError(f"onset_m = {onset_m!r} must be within {P.H_ONSET_RANGE} m")
         self.energy_sigma = float(energy_sigma)
         self.energy_station_sigma = float(energy_station_sigma)
         jb = ids.index(sol.begin["station"])
@@ -356,11 +355,6 @@ class AblationModel(RayModel):
         self.t_begin_point = self.t_raw_begin + float(dt_all[jb])
         self.gfactor = gf
         self._sig_fixed = np.full(len(ids), 1e-4)
-        from bayesmeteor.inference.likelihoods.ablation_start import (
-            inconsistent_mag_stations,
-            start_point,
-        )
-
         self._magnitude_noise = magnitude_noise
         self._setup_parameters()
         bad = inconsistent_mag_stations(self) if self.has_mags else []
@@ -648,13 +642,13 @@ class AblationModel(RayModel):
         out = {("xi", "eta"): RadiantPrior(self.frame[1]), "x": Uniform(-lim, lim),
                "y": Uniform(-lim, lim), "z": Uniform(-lim, lim),
                "v_mid": Uniform(V_MIN_DECELERATED_M_S, V_MAX_HELIO_M_S),
-               "ln_m": Uniform(*np.log(_M_RANGE)), "ln_rho": Uniform(*np.log(_RHO_RANGE)),
-               "ln_gamma_a": Normal(_LN_GA0, _SIG_LN_GA),
-               "ln_sigma_ref": Uniform(math.log(_SIGMA_RANGE[0]) - 25.0,
-                                       math.log(_SIGMA_RANGE[1])),
-               "h_onset": TruncatedNormal(self.onset_m, self.onset_sd_m, *_H_ONSET_RANGE)}
+               "ln_m": Uniform(*np.log(P.M_RANGE)), "ln_rho": Uniform(*np.log(P.RHO_RANGE)),
+               "ln_gamma_a": Normal(P.LN_GA0, P.SIG_LN_GA),
+               "ln_sigma_ref": Uniform(math.log(P.SIGMA_RANGE[0]) - 25.0,
+                                       math.log(P.SIGMA_RANGE[1])),
+               "h_onset": TruncatedNormal(self.onset_m, self.onset_sd_m, *P.H_ONSET_RANGE)}
         if self.has_mags:
-            out["ln_tau"] = Normal(_LN_TAU0, _SIG_LN_TAU)
+            out["ln_tau"] = Normal(P.LN_TAU0, P.SIG_LN_TAU)
         for n in self._core_names:
             if n.startswith("dt_"):
                 out[n] = Uniform(-self.max_toffset, self.max_toffset)

@@ -22,8 +22,8 @@ import math
 import numpy as np
 from scipy.optimize import least_squares
 
-from bayesmeteor.inference.likelihoods import ablation as A
 from bayesmeteor.inference.likelihoods import ablation_kernel as K
+from bayesmeteor.inference.likelihoods import ablation_priors as A
 from bayesmeteor.models.single_body import ONSET_STEEPNESS
 
 __all__ = ["start_point", "physical_from_identified", "inconsistent_mag_stations",
@@ -39,10 +39,10 @@ def physical_from_identified(ln_b: float, ln_lum: float | None) -> np.ndarray:
     widths) with ``ln_gamma_a - 2/3 ln_rho - 1/3 ln_m = ln_b`` and (if given) ``ln_tau + ln_m =
     ln_lum``; ``rho`` and ``m`` clipped into their prior ranges (the other parameters then
     absorb the constraint). Without magnitudes ``ln_tau`` is returned as its prior centre."""
-    lo_r, hi_r = (math.log(v) for v in A._RHO_RANGE)
-    lo_m, hi_m = (math.log(v) for v in A._M_RANGE)
-    c = np.array([0.5 * (lo_m + hi_m), _LN_RHO_C, A._LN_GA0, A._LN_TAU0])
-    s = np.array([_SIG_LN_M, _SIG_LN_RHO, A._SIG_LN_GA, A._SIG_LN_TAU])
+    lo_r, hi_r = (math.log(v) for v in A.RHO_RANGE)
+    lo_m, hi_m = (math.log(v) for v in A.M_RANGE)
+    c = np.array([0.5 * (lo_m + hi_m), _LN_RHO_C, A.LN_GA0, A.LN_TAU0])
+    s = np.array([_SIG_LN_M, _SIG_LN_RHO, A.SIG_LN_GA, A.SIG_LN_TAU])
     rows = [[-1.0 / 3.0, -2.0 / 3.0, 1.0, 0.0]]
     b = [ln_b]
     if ln_lum is not None:
@@ -78,14 +78,14 @@ def _theta(model, u):
     ln_lum = u[9] if has else None
     j = 10 if has else 9
     if has:
-        ln_m = ln_lum - A._LN_TAU0
-        ln_rho = 1.5 * (A._LN_GA0 - ln_b - ln_m / 3.0)
+        ln_m = ln_lum - A.LN_TAU0
+        ln_rho = 1.5 * (A.LN_GA0 - ln_b - ln_m / 3.0)
     else:
         ln_rho = _LN_RHO_C
-        ln_m = 3.0 * (A._LN_GA0 - 2.0 / 3.0 * ln_rho - ln_b)
-    core[6:11] = ln_m, ln_rho, A._LN_GA0, ln_sig, u[8]
+        ln_m = 3.0 * (A.LN_GA0 - 2.0 / 3.0 * ln_rho - ln_b)
+    core[6:11] = ln_m, ln_rho, A.LN_GA0, ln_sig, u[8]
     if has:
-        core[11] = A._LN_TAU0
+        core[11] = A.LN_TAU0
     core[11 + int(has):] = u[j:]
     return core
 
@@ -174,7 +174,7 @@ def start_point(model) -> np.ndarray:
     core = _theta(model, u)
     ln_lum = u[9] if has else None
     core[6], core[7], core[8], tau = physical_from_identified(u[6], ln_lum)
-    core[10] = float(np.clip(core[10], A._H_ONSET_RANGE[0] + 1.0, A._H_ONSET_RANGE[1] - 1.0))
+    core[10] = float(np.clip(core[10], A.H_ONSET_RANGE[0] + 1.0, A.H_ONSET_RANGE[1] - 1.0))
     if has:
         core[11] = tau
     return core
