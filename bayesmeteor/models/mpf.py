@@ -92,7 +92,7 @@ from bayesmeteor.models.mpf_drop import (  # noqa: F401  (GRAVITY_*, drop_factor
 
 __all__ = ["GRAVITY_OFF", "GRAVITY_CONSTANT", "GRAVITY_INTEGRATED", "GRAVITY_MODES",
            "drop_factors", "kin_jacobian", "mpf_evaluate", "mpf_sq_residuals", "mpf_positions",
-           "rotation_terms", "MPFData", "MPFParams", "profile_guesses"]
+           "rotation_terms", "ray_offset", "MPFData", "MPFParams", "profile_guesses"]
 
 
 
@@ -350,6 +350,37 @@ def mpf_evaluate(phys, model_id, n_kin, t_ref, t_raw, station, itrs, u, e1, e2, 
     return res, jac, Xo, So
 
 
+@njit(cache=True, inline="always")
+def ray_offset(X0, X1, X2, j, k, p, ca, sa, cos_b, sin_b, c2i, pom, earth_fixed, u, e1, e2):
+    """Model point ``X`` (GCRS, m) seen from station ``j`` at ray ``k``: its components
+    ``(du, a1, a2)`` along the ray's observed direction ``u[k]`` and the two perpendiculars
+    ``e1[k], e2[k]`` (m), and its distance (m). The station moves with the Earth (its ITRS
+    position and rotation angle from :func:`station_terms` and :func:`rotation_terms`); rays
+    measured in an Earth-fixed frame (``earth_fixed[k]``) are compared there. Shared by the
+    lean residual kernel below and the ablation likelihood's."""
+    c = ca[j] * cos_b[k] - sa[j] * sin_b[k]
+    s = sa[j] * cos_b[k] + ca[j] * sin_b[k]
+    q0 = c * p[j, 0] - s * p[j, 1]
+    q1 = s * p[j, 0] + c * p[j, 1]
+    q2 = p[j, 2]
+    d0 = X0 - (c2i[0, 0] * q0 + c2i[0, 1] * q1 + c2i[0, 2] * q2)
+    d1 = X1 - (c2i[1, 0] * q0 + c2i[1, 1] * q1 + c2i[1, 2] * q2)
+    d2 = X2 - (c2i[2, 0] * q0 + c2i[2, 1] * q1 + c2i[2, 2] * q2)
+    dist = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+    if earth_fixed[k]:
+        w0 = c2i[0, 0] * d0 + c2i[1, 0] * d1 + c2i[2, 0] * d2
+        w1 = c2i[0, 1] * d0 + c2i[1, 1] * d1 + c2i[2, 1] * d2
+        w2 = c2i[0, 2] * d0 + c2i[1, 2] * d1 + c2i[2, 2] * d2
+        y0, y1, y2 = c * w0 + s * w1, -s * w0 + c * w1, w2
+        d0 = pom[0, 0] * y0 + pom[1, 0] * y1 + pom[2, 0] * y2
+        d1 = pom[0, 1] * y0 + pom[1, 1] * y1 + pom[2, 1] * y2
+        d2 = pom[0, 2] * y0 + pom[1, 2] * y1 + pom[2, 2] * y2
+    du = d0 * u[k, 0] + d1 * u[k, 1] + d2 * u[k, 2]
+    a1 = d0 * e1[k, 0] + d1 * e1[k, 1] + d2 * e1[k, 2]
+    a2 = d0 * e2[k, 0] + d1 * e2[k, 1] + d2 * e2[k, 2]
+    return du, a1, a2, dist
+
+
 @njit(cache=True)
 def mpf_sq_residuals(phys, model_id, n_kin, t_ref, t_raw, station, itrs, u, e1, e2,
                      earth_fixed, weight, c2i, pom, era0, rate, gm, gfactor, gmode, cos_b, sin_b,
@@ -403,25 +434,8 @@ def mpf_sq_residuals(phys, model_id, n_kin, t_ref, t_raw, station, itrs, u, e1, 
             X[0] -= G * Pp0
             X[1] -= G * Pp1
             X[2] -= G * Pp2
-        c = ca[j] * cos_b[k] - sa[j] * sin_b[k]
-        s = sa[j] * cos_b[k] + ca[j] * sin_b[k]
-        q0 = c * p[j, 0] - s * p[j, 1]
-        q1 = s * p[j, 0] + c * p[j, 1]
-        q2 = p[j, 2]
-        d0 = X[0] - (c2i[0, 0] * q0 + c2i[0, 1] * q1 + c2i[0, 2] * q2)
-        d1 = X[1] - (c2i[1, 0] * q0 + c2i[1, 1] * q1 + c2i[1, 2] * q2)
-        d2 = X[2] - (c2i[2, 0] * q0 + c2i[2, 1] * q1 + c2i[2, 2] * q2)
-        if earth_fixed[k]:
-            w0 = c2i[0, 0] * d0 + c2i[1, 0] * d1 + c2i[2, 0] * d2
-            w1 = c2i[0, 1] * d0 + c2i[1, 1] * d1 + c2i[2, 1] * d2
-            w2 = c2i[0, 2] * d0 + c2i[1, 2] * d1 + c2i[2, 2] * d2
-            y0, y1, y2 = c * w0 + s * w1, -s * w0 + c * w1, w2
-            d0 = pom[0, 0] * y0 + pom[1, 0] * y1 + pom[2, 0] * y2
-            d1 = pom[0, 1] * y0 + pom[1, 1] * y1 + pom[2, 1] * y2
-            d2 = pom[0, 2] * y0 + pom[1, 2] * y1 + pom[2, 2] * y2
-        du = d0 * u[k, 0] + d1 * u[k, 1] + d2 * u[k, 2]
-        a1 = d0 * e1[k, 0] + d1 * e1[k, 1] + d2 * e1[k, 2]
-        a2 = d0 * e2[k, 0] + d1 * e2[k, 1] + d2 * e2[k, 2]
+        du, a1, a2, _ = ray_offset(X[0], X[1], X[2], j, k, p, ca, sa, cos_b, sin_b, c2i, pom,
+                                   earth_fixed, u, e1, e2)
         wn2 = a1 * a1 + a2 * a2
         if du > 0.0 and wn2 < 1e-4 * du * du:
             y = wn2 / (du * du)

@@ -37,7 +37,7 @@ from bayesmeteor.inference.likelihoods.derived import _gauss_total
 from bayesmeteor.inference.likelihoods.noise import _t_const
 from bayesmeteor.models.atmosphere import table_log_density
 from bayesmeteor.models.kinematics import ID_CONSTANT
-from bayesmeteor.models.mpf import rotation_terms, station_terms
+from bayesmeteor.models.mpf import ray_offset, rotation_terms, station_terms
 from bayesmeteor.models.mpf_drop import (
     _CH_CHEB,
     _CH_MONO,
@@ -291,27 +291,8 @@ def ablation_residuals(theta, fl, it, res, mres):
         X0 = P[0] - R[0] * L - g * Pp0
         X1 = P[1] - R[1] * L - g * Pp1
         X2 = P[2] - R[2] * L - g * Pp2
-        j = station[k]
-        c = ca[j] * cos_b[k] - sa[j] * sin_b[k]
-        s = sa[j] * cos_b[k] + ca[j] * sin_b[k]
-        q0 = c * p[j, 0] - s * p[j, 1]
-        q1 = s * p[j, 0] + c * p[j, 1]
-        q2 = p[j, 2]
-        d0 = X0 - (c2i[0, 0] * q0 + c2i[0, 1] * q1 + c2i[0, 2] * q2)
-        d1 = X1 - (c2i[1, 0] * q0 + c2i[1, 1] * q1 + c2i[1, 2] * q2)
-        d2 = X2 - (c2i[2, 0] * q0 + c2i[2, 1] * q1 + c2i[2, 2] * q2)
-        rng[k] = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
-        if efix[k]:
-            w0 = c2i[0, 0] * d0 + c2i[1, 0] * d1 + c2i[2, 0] * d2
-            w1 = c2i[0, 1] * d0 + c2i[1, 1] * d1 + c2i[2, 1] * d2
-            w2 = c2i[0, 2] * d0 + c2i[1, 2] * d1 + c2i[2, 2] * d2
-            y0, y1, y2 = c * w0 + s * w1, -s * w0 + c * w1, w2
-            d0 = pom[0, 0] * y0 + pom[1, 0] * y1 + pom[2, 0] * y2
-            d1 = pom[0, 1] * y0 + pom[1, 1] * y1 + pom[2, 1] * y2
-            d2 = pom[0, 2] * y0 + pom[1, 2] * y1 + pom[2, 2] * y2
-        du = d0 * u[k, 0] + d1 * u[k, 1] + d2 * u[k, 2]
-        a1 = d0 * e1[k, 0] + d1 * e1[k, 1] + d2 * e1[k, 2]
-        a2 = d0 * e2[k, 0] + d1 * e2[k, 1] + d2 * e2[k, 2]
+        du, a1, a2, rng[k] = ray_offset(X0, X1, X2, station[k], k, p, ca, sa, cos_b, sin_b,
+                                        c2i, pom, efix, u, e1, e2)
         wn2 = a1 * a1 + a2 * a2
         # signed tangent components of the angle gamma = atan(|a| / du): f = gamma / |a|
         if du > 0.0 and wn2 < 1e-4 * du * du:
