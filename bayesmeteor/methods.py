@@ -63,6 +63,7 @@ BAYES_PREFIX = "bayes-"
 _SOLVE_BAYES = "bayesmeteor.inference.sample:solve_bayes"
 _CHECK = "bayesmeteor.results.plausibility:check_solution"
 _PREATMOSPHERE = "bayesmeteor.results.preatmosphere.apply:apply_option"
+_NOT_CORRECTED = "bayesmeteor.results.preatmosphere.apply:NOT_CORRECTED"
 _POSTERIOR_SUMMARY = "bayesmeteor.inference.sample:posterior_summary"
 
 
@@ -165,9 +166,15 @@ def solve(event, method: str = "los", seed=None, *, preatmosphere="off", **optio
     recomputes the orbit and widens the uncertainties; ``extra["preatmosphere"]`` keeps the
     uncorrected values. For ``bayes-*`` methods every posterior draw is corrected.
     """
+    correct = not (preatmosphere is None or preatmosphere is False or (
+        isinstance(preatmosphere, str) and preatmosphere.strip().lower() == "off"))
+    if correct and _key(method) in _resolve(_NOT_CORRECTED):
+        raise ValidationError(
+            f"method {method!r}: preatmosphere={preatmosphere!r} does not apply: the physical "
+            "ablation posterior models the drag above the first point itself (its v_inf); "
+            "use preatmosphere='off'")
     sol = get_solver(method)(event, seed=seed, **options)
-    if not (preatmosphere is None or preatmosphere is False or (
-            isinstance(preatmosphere, str) and preatmosphere.strip().lower() == "off")):
+    if correct:
         summarize = (_resolve(_POSTERIOR_SUMMARY) if _key(method).startswith(BAYES_PREFIX)
                      else None)
         sol = _resolve(_PREATMOSPHERE)(sol, event, preatmosphere, seed=seed,

@@ -455,3 +455,12 @@ def test_real_fireball_is_flagged_outside_the_training():
     assert "EXTRAPOLATED: outside the table's training range in ln_v" in format_report(sol, ev)
     assert summary_line(sol).endswith(f"[pre-atmosphere {pre['dv_m_s'] / 1e3:+.3f} km/s, "
                                       "EXTRAPOLATED]")
+
+
+def test_ablation_posterior_refuses_the_correction(camo_gem):
+    """The ablation posterior models the drag above the first point itself: correcting it
+    would count the loss twice, so the option is refused before anything is sampled."""
+    from bayesmeteor.errors import ValidationError
+
+    with pytest.raises(ValidationError, match="bayes-ablation.*does not apply"):
+        bm.solve(camo_gem, "bayes-ablation", seed=1, preatmosphere="auto")

@@ -95,8 +95,16 @@ def apply_option(solution, event, value, seed=None, summarize=None):
     opt = resolve_option(value)
     if opt is None:
         return solution
+    if str(getattr(solution, "method", "")).lower() in NOT_CORRECTED:
+        raise ValidationError(
+            f"method {solution.method!r}: preatmosphere={value!r} does not apply: the physical "
+            "ablation posterior models the drag above the first point itself (its v_inf); "
+            "use preatmosphere='off'")
     return correct_solution(solution, event, seed=_draw_seed(seed), summarize=summarize, **opt)
 
+
+NOT_CORRECTED = ("bayes-ablation",)
+"""Methods whose answer already includes the speed lost above the first detected point."""
 
 _SPAWN_KEY = 0x9A7  # the correction's draws: a stream of their own, apart from the method's
 
