@@ -116,7 +116,6 @@ from bayesmeteor.inference.likelihoods.derived import geometry_warnings, orbit_q
 from bayesmeteor.inference.likelihoods.geometric import (
     RadiantPrior,
     RayModel,
-    prior_precision,
 )
 from bayesmeteor.inference.likelihoods.kinematic import MPF_POINT_DEFAULTS, V_MIN_DECELERATED_M_S
 from bayesmeteor.inference.priors import (
@@ -625,16 +624,6 @@ class AblationModel(RayModel):
         directions are curved, and a walker started far down their flank stays there for
         thousands of steps."""
         return 0.5 * self.ndim + 6.0 * math.sqrt(0.5 * self.ndim)
-
-    def initial_covariance(self, priors: PriorSet | None = None) -> np.ndarray:
-        F = self.fisher_information()
-        pri = priors if priors is not None else self.default_priors()
-        prec = np.array([prior_precision(pri[n]) for n in self.param_names])
-        H = F + np.diag(prec)
-        scale = np.sqrt(np.maximum(np.diag(H), 1e-300))
-        Hn = H / np.outer(scale, scale) + 1e-12 * np.eye(self.ndim)
-        cov = np.linalg.inv(Hn) / np.outer(scale, scale)
-        return 0.5 * (cov + cov.T)
 
     # -- priors
     def core_priors(self):
