@@ -30,13 +30,14 @@ Sub-commands (each prints a table and merges its figures into
 Every method gets ``reference_station`` = the system's first station when it saw the meteor
 (the simulator's true clock; :func:`reference_option`).
 
-Cases (``--case``): ``camo-DRA``, ``moderate-GEM`` (the simulator's defaults: CBK single body
+Cases (``--case``): the nine cells ``<system>-<shower>`` of the paper's grid (``camo``,
+``moderate``, ``allsky`` x ``DRA``, ``GEM``, ``PER``; the simulator's defaults: CBK single body
 with Knudsen-Langmuir ablation and heat balance, NRLMSISE-00), and robustness runs on CAMO
 Draconids: ``camo-DRA-expatm`` (data from the isothermal exponential atmosphere, H = 6 km,
 fitted with MSIS), ``camo-DRA-tau2`` (luminous efficiency 2 % instead of 0.7 %, the prior's
 median), ``camo-DRA-frag`` (the body splits 70/30 when it has lost 30 % of its mass; light
 centroid and total light observed), ``moderate-GEM-angles`` (magnitudes ignored),
-``allsky-PER`` (all-sky Perseids), ``moderate-GEM-rho`` and ``moderate-GEM-sigma`` (diagnoses
+``moderate-GEM-rho`` and ``moderate-GEM-sigma`` (diagnoses
 of the moderate-GEM bias: the density prior narrowed to the simulated Geminids' 1000-3000
 kg/m^3; a log-normal prior on the ablation coefficient).
 
@@ -79,6 +80,13 @@ SIM_SEED = 2
 CASES = {
     "camo-DRA": ("camo", "DRA", {}, {}),
     "moderate-GEM": ("moderate", "GEM", {}, {}),
+    # the other cells of the paper's 3 x 3 (system x shower) grid
+    "camo-GEM": ("camo", "GEM", {}, {}),
+    "camo-PER": ("camo", "PER", {}, {}),
+    "moderate-DRA": ("moderate", "DRA", {}, {}),
+    "moderate-PER": ("moderate", "PER", {}, {}),
+    "allsky-DRA": ("allsky", "DRA", {}, {}),
+    "allsky-GEM": ("allsky", "GEM", {}, {}),
     "camo-DRA-expatm": ("camo", "DRA", {"atmosphere": "exponential"}, {}),
     "camo-DRA-tau2": ("camo", "DRA", {"ablation_model": AblationVariant(lum_eff=0.02)}, {}),
     "camo-DRA-frag": ("camo", "DRA", {"ablation_model": AblationVariant(
