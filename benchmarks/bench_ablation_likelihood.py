@@ -287,6 +287,7 @@ def run_one(case: str, index: int) -> dict:
         ev = simulate_case(case, index)
         tr = ev.truth
         rec["event"] = ev.name
+        rec["convergence_deg"] = tr.get("max_convergence_angle_deg")
         ref = reference_option(case, ev)
         rec["reference_station"] = ref.get("reference_station")
         with warnings.catch_warnings():

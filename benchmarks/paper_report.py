@@ -449,6 +449,7 @@ def write_page(analyses: dict, out: Path, doc: Path, mode: str, params: dict,
     (``time.perf_counter()`` when the evaluation began) adds the evaluation/report time to the
     timing table; ``preatmosphere_json`` (default benchmarks/results/bench_preatmosphere.json,
     if present) adds the pre-atmosphere section (:mod:`preatmosphere_report`)."""
+    from ablation_report import section as ablation_section
     from preatmosphere_report import section as preatmosphere_section
 
     doc = Path(doc)
@@ -559,6 +560,10 @@ def write_page(analyses: dict, out: Path, doc: Path, mode: str, params: dict,
     if text:
         L += [text]
         numbers["preatmosphere"] = pre
+    text, abl = ablation_section()
+    if text:
+        L += [text]
+        numbers["ablation"] = abl
     L += ["## Differences larger than the statistical error", ""]
     if diffs:
         L += ["Significant differences (criteria under Run):", "",

@@ -139,12 +139,12 @@ def section(path: Path | str | None = None) -> tuple[str, dict]:
     return "\n".join(L) + "\n", {"summary": summ, "source": str(path)}
 
 
-def splice(page: str, text: str) -> str:
-    """``page`` with its pre-atmosphere section replaced by ``text`` (or inserted before the
-    "Differences" heading, else at the end)."""
+def splice(page: str, text: str, title: str = TITLE) -> str:
+    """``page`` with its section ``title`` (default the pre-atmosphere one) replaced by
+    ``text`` (or inserted before the "Differences" heading, else at the end)."""
     lines = page.splitlines()
-    if TITLE in lines:
-        i = lines.index(TITLE)
+    if title in lines:
+        i = lines.index(title)
         j = next((k for k in range(i + 1, len(lines)) if lines[k].startswith("## ")),
                  len(lines))
         lines[i:j] = text.rstrip("\n").split("\n") + [""]

@@ -30,13 +30,15 @@ Usage::
     python benchmarks/reproduce_paper.py --report-only         # re-write the page from OUT
     python benchmarks/reproduce_paper.py --only fireball,taurids
     python benchmarks/reproduce_paper.py --preatmosphere-only  # the pre-atmosphere section
+    python benchmarks/reproduce_paper.py --ablation-only       # the ablation-posterior section
 
 An interrupted run resumes where it stopped (same command). The page is written to
 ``docs/reproduction.md`` (``--doc``), its figures to ``docs/figures/reproduction/`` and the
 numbers to ``OUT/reproduction.json``; the complete campaign reports (every table, CSV and
 figure) are in ``OUT/<experiment>/report/``. The pre-atmosphere section comes from
 ``benchmarks/bench_preatmosphere.py``'s JSON (``--preatmosphere``), rendered by
-``benchmarks/preatmosphere_report.py``.
+``benchmarks/preatmosphere_report.py``; the ablation-posterior section from the coverage
+records of ``benchmarks/bench_ablation_likelihood.py`` (``benchmarks/ablation_report.py``).
 """
 
 from __future__ import annotations
@@ -199,12 +201,17 @@ def main(argv=None) -> int:
     ap.add_argument("--preatmosphere-only", action="store_true",
                     help="only re-render the pre-atmosphere section into the existing page "
                          "(no campaign is run or read)")
+    ap.add_argument("--ablation-only", action="store_true",
+                    help="only re-render the ablation-posterior section into the existing "
+                         "page (from the coverage records; no campaign is run or read)")
     args = ap.parse_args(argv)
 
     from paper_report import write_page  # benchmarks/paper_report.py
 
     if args.preatmosphere_only:
         return _preatmosphere_only(args.doc, args.preatmosphere)
+    if args.ablation_only:
+        return _ablation_only(args.doc)
 
     out = args.out or ROOT / "runs" / f"paper_{args.mode}"
     out.mkdir(parents=True, exist_ok=True)
@@ -246,6 +253,25 @@ def _preatmosphere_only(doc: Path, path: Path | None) -> int:
     doc.parent.mkdir(parents=True, exist_ok=True)
     doc.write_text(splice(page, text))
     print(f"wrote the pre-atmosphere section of {doc}", file=sys.stderr)
+    return 0
+
+
+def _ablation_only(doc: Path) -> int:
+    """Re-render the ablation-posterior section of ``doc`` from the coverage records."""
+    from ablation_report import SHIPPED, TITLE, _case_files, digest, section
+    from preatmosphere_report import splice
+
+    if _case_files():
+        digest(SHIPPED)
+    text, _ = section(SHIPPED if SHIPPED.exists() else None)
+    if not text:
+        print("no ablation coverage records: run benchmarks/bench_ablation_likelihood.py "
+              "coverage first", file=sys.stderr)
+        return 1
+    page = doc.read_text() if doc.exists() else ""
+    doc.parent.mkdir(parents=True, exist_ok=True)
+    doc.write_text(splice(page, text, TITLE))
+    print(f"wrote the ablation-posterior section of {doc}", file=sys.stderr)
     return 0
 
 

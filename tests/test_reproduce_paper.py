@@ -1,6 +1,7 @@
 """The paper-reproduction script (benchmarks/reproduce_paper.py) on a seconds-long run."""
 
 import json
+import math
 import sys
 from pathlib import Path
 
@@ -114,3 +115,52 @@ def test_preatmosphere_section_renders_and_splices(tmp_path):
     assert doc.read_text() == once
     assert reproduce_paper.main(["--preatmosphere-only", "--preatmosphere",
                                  str(tmp_path / "none.json"), "--doc", str(doc)]) == 1
+
+
+def _ablation_digest(path):
+    """A digest of two grid cells and one robustness case (benchmarks/ablation_report.py)."""
+    def summary(n, bias, lam_v, lam_r):
+        return {"n": n, "n_ok": n, "vg_bias_km_s": bias, "vg_bias_se_km_s": 0.005,
+                "mpf_vg_bias_km_s": -0.2, "lambda_V": lam_v, "lambda_R": lam_r,
+                "lambda_R_ci": [lam_r - 0.1, lam_r + 0.1], "cov95_vg": 0.95}
+
+    def meteors(n, theta, dv, conv=30.0):
+        return [{"index": k, "error": None, "theta_deg": theta * (1 + (k % 2)),
+                 "dvg_km_s": dv * (-1) ** k, "convergence_deg": conv} for k in range(n)]
+
+    cases = {
+        # passes everything: 100 meteors, small bias, lambdas near 1, RMS well below the best
+        "camo-DRA": {"summary": summary(100, -0.005, 1.0, 1.05), "meteors": meteors(100, 0.004,
+                                                                                     0.02)},
+        # biased, too few meteors, and every meteor below the moderate convergence cut
+        "moderate-GEM": {"summary": summary(20, 0.05, 0.95, 1.1),
+                         "meteors": meteors(20, 0.01, 0.05, conv=5.0)},
+        "camo-DRA-frag": {"summary": summary(4, 0.06, 3.8, 2.5), "meteors": []},
+    }
+    path.write_text(json.dumps({"command": "bench", "cases": cases}))
+    return path
+
+
+def test_ablation_section_renders_and_checks_targets(tmp_path):
+    import ablation_report as ar
+    import preatmosphere_report as pr
+
+    text, numbers = ar.section(_ablation_digest(tmp_path / "digest.json"))
+    assert text.startswith(ar.TITLE)
+    ch = numbers["checks"]
+    camo = ch["camo-DRA"]
+    assert all(v for k, v in camo.items() if k.endswith("_ok"))
+    # clipped RMS of 0.004/0.008 deg: sqrt(mean(theta^2)) against the paper's best 0.02
+    assert camo["paper"]["sigma_R"] == pytest.approx(math.sqrt((0.004 ** 2 + 0.008 ** 2) / 2))
+    assert camo["paper"]["ratio_V"] == pytest.approx(0.02 / camo["paper"]["best_V"])
+    mod = ch["moderate-GEM"]
+    assert not mod["n_ok"] and not mod["bias_ok"] and mod["lambda_V_ok"]
+    assert mod["paper"]["n_cut"] == 20 and mod["paper"]["n_used"] == 0
+    assert ch["allsky-PER"] == {"n": 0}
+    assert "| allsky-PER | 0 | not run |" in text
+    assert "Cells meeting every target: 1 of 9 (2 run)." in text
+    assert "fragmenting body" in text and "| 3.80 | 2.50 [2.40, 2.60] |" in text
+    page = "# P\n\n" + pr.BEFORE + "\n"
+    once = pr.splice(page, text, ar.TITLE)
+    assert once.index(ar.TITLE) < once.index(pr.BEFORE)
+    assert pr.splice(once, text, ar.TITLE) == once
