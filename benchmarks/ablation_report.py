@@ -61,6 +61,20 @@ def _convergence(case: str, rec: dict) -> float | None:
     return None if q is None else float(q)
 
 
+def meteor_rows(case: str, records: list[dict]) -> list[dict]:
+    """Per meteor of a case's coverage records: index, error, and (when it was solved) the
+    radiant error ``theta_deg``, ``dvg_km_s`` and the convergence angle (deg)."""
+    rows = []
+    for r in records:
+        row = {"index": r["index"], "error": r.get("error")}
+        c = r.get("calibration")
+        if c:
+            row |= {"theta_deg": c["theta_deg"], "dvg_km_s": c["dvg_km_s"],
+                    "convergence_deg": _convergence(case, r)}
+        rows.append(row)
+    return rows
+
+
 def digest(out: Path | None = None) -> dict:
     """Summaries and per-meteor essentials of every case file in ``benchmarks/results``;
     written to ``out`` (JSON) when given."""
@@ -69,15 +83,7 @@ def digest(out: Path | None = None) -> dict:
     cases = {}
     for case, path in _case_files().items():
         recs = json.loads(path.read_text())["records"]
-        rows = []
-        for r in recs:
-            row = {"index": r["index"], "error": r.get("error")}
-            c = r.get("calibration")
-            if c:
-                row |= {"theta_deg": c["theta_deg"], "dvg_km_s": c["dvg_km_s"],
-                        "convergence_deg": _convergence(case, r)}
-            rows.append(row)
-        cases[case] = {"summary": summarise(recs), "meteors": rows}
+        cases[case] = {"summary": summarise(recs), "meteors": meteor_rows(case, recs)}
     data = {"command": "python benchmarks/bench_ablation_likelihood.py coverage --case C -n N",
             "cases": cases}
     if out is not None:

@@ -402,36 +402,21 @@ def _print_report(cov: dict) -> None:
 
 def _print_against_paper(cov: dict) -> None:
     """sigma_R (geocentric radiant) and sigma_V of the posterior medians (Paper II's statistic:
-    RMS after 3-sigma clipping of the meteors inside the failure windows) against the best of
-    the paper's eight solvers in the same cell (issue 14: <= 0.8x and <= 0.7x)."""
-    from bayesmeteor.evaluation.scoring import clipped_rms, criteria_for
-    from bayesmeteor.evaluation.tables import paper_values
+    RMS after 3-sigma clipping of the meteors inside the failure windows and the convergence
+    cut) against the best of the paper's eight solvers in the same cell (issue 14: <= 0.8x and
+    <= 0.7x; :func:`ablation_report.against_paper`)."""
+    from ablation_report import against_paper, meteor_rows
 
-    acc = paper_values()["accuracy"]
-    print(f"{'case':22s} {'n':>3s} {'F':>2s} {'sigma_R':>8s} {'best':>5s} {'ratio':>5s} "
-          f"{'sigma_V':>7s} {'best':>5s} {'ratio':>5s}")
+    print(f"{'case':22s} {'n':>3s} {'F':>2s} {'cut':>3s} {'sigma_R':>8s} {'best':>5s} "
+          f"{'ratio':>5s} {'sigma_V':>7s} {'best':>5s} {'ratio':>5s}")
     for case, d in cov.items():
-        parts = case.split("-")
-        if len(parts) != 2:        # robustness variants: no paper counterpart
+        if len(case.split("-")) != 2:        # robustness variants: no paper counterpart
             continue
-        system, shower = parts
-        paper = [v for (sy, _, sh), v in acc.items() if sy == system and sh == shower]
-        if not paper:
-            continue
-        crit = criteria_for(system, shower)
-        th, dv, fail = [], [], 0
-        for r in d["records"]:
-            c = r.get("calibration")
-            if not c or c["theta_deg"] > crit.window_radiant_deg \
-                    or abs(c["dvg_km_s"]) > crit.window_vg_km_s:
-                fail += 1
-                continue
-            th.append(c["theta_deg"])
-            dv.append(c["dvg_km_s"])
-        sr, sv = clipped_rms(th), clipped_rms(dv)
-        br, bv = min(v[1] for v in paper), min(v[2] for v in paper)
-        print(f"{case:22s} {len(th):3d} {fail:2d} {sr:8.4f} {br:5.2f} {sr / br:5.2f} "
-              f"{sv:7.3f} {bv:5.2f} {sv / bv:5.2f}")
+        p = against_paper(case, meteor_rows(case, d["records"]))
+        if p:
+            print(f"{case:22s} {p['n_used']:3d} {p['n_failed']:2d} {p['n_cut']:3d} "
+                  f"{p['sigma_R']:8.4f} {p['best_R']:5.2f} {p['ratio_R']:5.2f} "
+                  f"{p['sigma_V']:7.3f} {p['best_V']:5.2f} {p['ratio_V']:5.2f}")
 
 
 def cmd_report(args) -> None:
