@@ -62,15 +62,15 @@ def _convergence(case: str, rec: dict) -> float | None:
 
 
 def meteor_rows(case: str, records: list[dict]) -> list[dict]:
-    """Per meteor of a case's coverage records: index, error, and (when it was solved) the
-    radiant error ``theta_deg``, ``dvg_km_s`` and the convergence angle (deg)."""
+    """Per meteor of a case's coverage records: index, error, the convergence angle (deg) and
+    (when it was solved) the radiant error ``theta_deg`` and ``dvg_km_s``."""
     rows = []
     for r in records:
-        row = {"index": r["index"], "error": r.get("error")}
+        row = {"index": r["index"], "error": r.get("error"),
+               "convergence_deg": _convergence(case, r)}
         c = r.get("calibration")
         if c:
-            row |= {"theta_deg": c["theta_deg"], "dvg_km_s": c["dvg_km_s"],
-                    "convergence_deg": _convergence(case, r)}
+            row |= {"theta_deg": c["theta_deg"], "dvg_km_s": c["dvg_km_s"]}
         rows.append(row)
     return rows
 
@@ -105,14 +105,13 @@ def against_paper(case: str, meteors: list[dict]) -> dict | None:
     crit = criteria_for(system, shower)
     th, dv, fail, cut = [], [], 0, 0
     for m in meteors:
-        if m.get("error") or m.get("theta_deg") is None:
-            fail += 1
-            continue
         q = m.get("convergence_deg")
-        if q is not None and q < crit.min_convergence_deg:
+        if q is not None and q < crit.min_convergence_deg:   # before the failures, as Paper II
             cut += 1
             continue
-        if m["theta_deg"] > crit.window_radiant_deg or abs(m["dvg_km_s"]) > crit.window_vg_km_s:
+        if m.get("error") or m.get("theta_deg") is None \
+                or m["theta_deg"] > crit.window_radiant_deg \
+                or abs(m["dvg_km_s"]) > crit.window_vg_km_s:
             fail += 1
             continue
         th.append(m["theta_deg"])
@@ -121,10 +120,6 @@ def against_paper(case: str, meteors: list[dict]) -> dict | None:
     br, bv = min(v[1] for v in paper), min(v[2] for v in paper)
     return {"n_used": len(th), "n_failed": fail, "n_cut": cut, "sigma_R": sr, "best_R": br,
             "ratio_R": sr / br, "sigma_V": sv, "best_V": bv, "ratio_V": sv / bv}
-
-
-def _ok(flag: bool) -> str:
-    return "yes" if flag else "**no**"
 
 
 def _lam(s: dict, key: str) -> str:
@@ -158,7 +153,8 @@ def section(path: Path | None = None) -> tuple[str, dict]:
          "`solve(event, \"bayes-ablation\")` with its defaults (docs/guide/posterior.md) on "
          "meteors of our simulator (simulator seed 2; CBK single body with heat balance, "
          "NRLMSISE-00: not the fit's kernel, which switches the ablation on smoothly). V_g bias "
-         "= posterior median minus truth (m/s, mean +- standard error); MPF-linear: the "
+         "= posterior median minus truth (m/s, mean +- standard error; every meteor solved, no "
+         "convergence cut); MPF-linear: the "
          "classical point solution on the same meteors. lambda_V = RMS of (error / posterior "
          "sd); lambda_R with its 200-bootstrap 95 % interval. sigma_R (deg) and sigma_V "
          "(km/s): Paper II's clipped RMS of the posterior medians inside the failure windows "

@@ -293,6 +293,19 @@ def test_bad_options_raise(camo_event, camo_model, kw, word):
         AblationModel(camo_event, point=camo_model.point, **kw)
 
 
+def test_undetermined_begin_height_is_a_clear_error(camo_event, camo_model):
+    """A point solution that begins outside the onset's support (a degenerate geometry: an
+    all-sky pair at 0.1 deg of convergence put an mpf-linear begin at 35 km) is refused with
+    the event, the height and the way out; an explicit onset_m outside it too."""
+    pt = camo_model.point
+    bad = dataclasses.replace(pt, begin={**pt.begin, "height_m": 35.2e3})
+    with pytest.raises(ValidationError, match=r"begins at 35\.2 km, outside the onset's "
+                                              r"60-200 km: the trajectory is not determined"):
+        AblationModel(camo_event, point=bad)
+    with pytest.raises(ValidationError, match="onset_m = 250000.0 m must be within 60-200 km"):
+        AblationModel(camo_event, point=pt, onset_m=250e3)
+
+
 def test_priors_documented_and_overridable(camo_event, camo_model):
     pri = camo_model.default_priors()
     assert tuple(pri.param_names) == camo_model.param_names

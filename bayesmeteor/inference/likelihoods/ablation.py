@@ -345,7 +345,14 @@ class AblationModel(RayModel):
         self.h_begin = float(sol.begin["height_m"])
         self.onset_m = self.h_begin if onset_m is None else float(onset_m)
         if not (P.H_ONSET_RANGE[0] <= self.onset_m <= P.H_ONSET_RANGE[1]):
-            raise ValidationError(f"onset_m = {onset_m!r} must be within {P.H_ONSET_RANGE} m")
+            lo, hi = (h / 1e3 for h in P.H_ONSET_RANGE)
+            raise ValidationError(f"onset_m = {onset_m!r} m must be within {lo:g}-{hi:g} km"
+                                  if onset_m is not None else
+                                  f"event {event.name!r}: the {sol.method} point solution "
+                                  f"begins at {self.h_begin / 1e3:.1f} km, outside the onset's "
+                                  f"{lo:g}-{hi:g} km: the trajectory is not determined "
+                                  f"(convergence {sol.convergence_angle_deg:.2f} deg); check the "
+                                  "stations and timing, or pass onset_m (m)")
         self.energy_sigma = float(energy_sigma)
         self.energy_station_sigma = float(energy_station_sigma)
         jb = ids.index(sol.begin["station"])
