@@ -177,6 +177,20 @@ def test_solve_bayes_solution(noisy):
     assert sol.radiant_covariance.shape == (3, 3)
     assert 0 < sol.radiant_sigma_deg < 0.1
     assert "posterior" in sol.extra
+    posterior_warns = json.loads(sol.extra["posterior"].attrs["warnings"])
+    assert set(posterior_warns) <= set(sol.warnings)
+
+
+def test_solve_bayes_reports_an_unconverged_sampler(noisy):
+    """A posterior stopped by the step cap says so in the Solution (and so in its report)."""
+    from bayesmeteor import solve
+
+    sol = _quiet(solve, noisy, "bayes-los", seed=4, max_steps=200, check_every=100)
+    assert int(sol.extra["posterior"].attrs["converged"]) == 0
+    assert any("did not meet its convergence rule" in w for w in sol.warnings)
+    from bayesmeteor.reports.text import format_report
+
+    assert "did not meet its convergence rule" in format_report(sol, noisy, points=False)
 
 
 def test_student_t_option(noisy, los_post):

@@ -413,5 +413,8 @@ def solve_bayes(event, model: str, seed=None, **options):
     rc = _radiant_covariance(dt)
     if rc is not None:
         sol.radiant_covariance = rc
+    # the posterior's own warnings (no convergence, unresolved offsets...) go to the report too
+    sol.warnings = list(sol.warnings) + [w for w in json.loads(dt.attrs.get("warnings", "[]"))
+                                         if w not in sol.warnings]
     sol.extra["posterior"] = dt
     return sol
