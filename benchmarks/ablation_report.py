@@ -134,11 +134,12 @@ def _bias(s: dict) -> str:
     return f"{1e3 * s['vg_bias_km_s']:+.0f} +- {1e3 * s['vg_bias_se_km_s']:.0f}"
 
 
-def section(path: Path | None = None) -> tuple[str, dict]:
+def section(path: Path | None = None, *, write: bool = False) -> tuple[str, dict]:
     """The markdown section and its target checks, from the digest at ``path`` (default: a
-    fresh digest of benchmarks/results if there are case files, else the committed one)."""
+    fresh digest of benchmarks/results if there are case files, written to :data:`SHIPPED`
+    when ``write``; else the committed one)."""
     if path is None:
-        data = digest() if _case_files() else (
+        data = digest(SHIPPED if write else None) if _case_files() else (
             json.loads(SHIPPED.read_text()) if SHIPPED.exists() else None)
     else:
         data = json.loads(Path(path).read_text())
@@ -212,9 +213,7 @@ def section(path: Path | None = None) -> tuple[str, dict]:
 
 
 def main() -> None:
-    if _case_files():
-        digest(SHIPPED)
-    text, _ = section()
+    text, _ = section(write=True)
     print(text or "no ablation coverage records (run bench_ablation_likelihood.py coverage)")
 
 

@@ -258,12 +258,10 @@ def _preatmosphere_only(doc: Path, path: Path | None) -> int:
 
 def _ablation_only(doc: Path) -> int:
     """Re-render the ablation-posterior section of ``doc`` from the coverage records."""
-    from ablation_report import SHIPPED, TITLE, _case_files, digest, section
+    from ablation_report import TITLE, section
     from preatmosphere_report import splice
 
-    if _case_files():
-        digest(SHIPPED)
-    text, _ = section(SHIPPED if SHIPPED.exists() else None)
+    text, _ = section(write=True)
     if not text:
         print("no ablation coverage records: run benchmarks/bench_ablation_likelihood.py "
               "coverage first", file=sys.stderr)
